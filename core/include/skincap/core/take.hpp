@@ -1,0 +1,92 @@
+// The take: a folder of synchronised stereo frames with their calibration, written by the simulator
+// and by the box, read by every offline tool. The one spec is docs/take-format.md; change both
+// together.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "skincap/core/calibration.hpp"
+#include "skincap/core/ground_truth.hpp"
+#include "skincap/core/result.hpp"
+
+namespace skincap::core {
+
+struct FabricInfo {
+    double square_mm = 20.0;  // checker square size at rest [mm]
+};
+
+// Per-frame metadata (frames.csv). Optional in a take: without it, only `index` is known.
+struct FrameMeta {
+    uint64_t index = 0;        // pair index = file number
+    uint64_t trigger_seq = 0;  // trigger pulse sequence number
+    int64_t trigger_ns = 0;    // trigger edge [ns, box clock]
+    int64_t left_ts_ns =
+        0;  // sensor timestamp of the left frame, start of exposure [ns, box clock]
+    int64_t right_ts_ns = 0;
+    uint64_t left_seq = 0;  // camera frame sequence numbers
+    uint64_t right_seq = 0;
+    uint32_t exposure_us = 0;
+};
+
+struct TakeFrame {
+    FrameMeta meta;
+    cv::Mat left, right;  // CV_8UC1, calibration's image size
+};
+
+// Writes a take into DIR.partial/ and renames it to DIR on finish(), so a take that was cut short
+// is never mistaken for a whole one.
+class TakeWriter {
+  public:
+    static Result<std::unique_ptr<TakeWriter>> create(const std::filesystem::path& dir,
+                                                      const StereoCalibration& calib,
+                                                      const FabricInfo& fabric);
+    ~TakeWriter();
+    TakeWriter(const TakeWriter&) = delete;
+    TakeWriter& operator=(const TakeWriter&) = delete;
+
+    // Frames must arrive in index order 0, 1, 2, ...; gt may be null (no ground truth).
+    Status write_frame(const FrameMeta& meta, const cv::Mat& left, const cv::Mat& right,
+                       const std::vector<GroundTruthCorner>* gt = nullptr);
+    Status finish();
+    uint64_t frames_written() const;
+
+  private:
+    struct Impl;
+    explicit TakeWriter(std::unique_ptr<Impl> impl);
+    std::unique_ptr<Impl> impl_;
+};
+
+class TakeReader {
+  public:
+    // Validates the whole folder up front (calib.yml, fabric.yml, frame files present and numbered
+    // without gaps, metadata rows); errors name the file and the field.
+    static Result<std::unique_ptr<TakeReader>> open(const std::filesystem::path& dir);
+    ~TakeReader();
+    TakeReader(const TakeReader&) = delete;
+    TakeReader& operator=(const TakeReader&) = delete;
+
+    const std::filesystem::path& dir() const;
+    const StereoCalibration& calibration() const;
+    const FabricInfo& fabric() const;
+    size_t frame_count() const;
+    bool has_metadata() const;
+    bool has_ground_truth() const;
+    const FrameMeta& meta(size_t index) const;
+
+    // Reads and checks one pair (readable, 8-bit grayscale, size as calib.yml states).
+    Result<TakeFrame> read_frame(size_t index) const;
+    Result<std::vector<GroundTruthCorner>> read_ground_truth(size_t index) const;
+
+  private:
+    struct Impl;
+    explicit TakeReader(std::unique_ptr<Impl> impl);
+    std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace skincap::core

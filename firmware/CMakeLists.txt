@@ -1,0 +1,1 @@
+# skincapd, the daemon on the box. Filled in by the appliance issue; nothing is built here yet.

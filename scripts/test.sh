@@ -1,0 +1,46 @@
+#!/usr/bin/env bash
+# The test command (README.md; .ci/run runs exactly this): installs what is missing, checks formatting,
+# builds the host, sanitizer and aarch64 trees with their benchmarks, and runs every test suite (the
+# aarch64 one under qemu-user).
+#   scripts/test.sh [PRESET ...]     default: host host-asan aarch64
+set -euo pipefail
+cd "$(dirname "$0")/.."
+presets=("$@")
+[ "${#presets[@]}" -gt 0 ] || presets=(host host-asan aarch64)
+
+t0=$(date +%s)
+stamp() { printf '[%4ds] %s\n' $(( $(date +%s) - t0 )) "$*"; }
+
+arm=""
+for p in "${presets[@]}"; do [ "$p" = aarch64 ] && arm=--arm64; done
+stamp "dependencies"
+scripts/install-deps.sh $arm
+stamp "format"
+scripts/check-format.sh
+
+passed=0 failed=0 status=0
+for p in "${presets[@]}"; do
+  stamp "configure $p"; mkdir -p build
+  cmake --preset "$p" >"build/$p.configure.log" 2>&1 || { cat "build/$p.configure.log"; exit 1; }
+  rm -f "build/$p.configure.log"
+  stamp "build $p"
+  cmake --build --preset "$p"
+  if [ "$p" = aarch64 ]; then
+    # The aarch64 tests are ARM binaries, run by qemu-user: show it.
+    find build/aarch64/tests -maxdepth 2 -type f -name 'test_*' -perm -u+x | head -n 3 | xargs -r file
+  fi
+  stamp "test $p"
+  log="build/$p/ctest.log"
+  if ctest --preset "$p" 2>&1 | tee "$log"; then :; else status=1; fi
+  line=$(grep -E 'tests passed, [0-9]+ tests failed out of [0-9]+' "$log" | tail -n 1 || true)
+  if [ -n "$line" ]; then
+    total=$(sed -E 's/.* out of ([0-9]+).*/\1/' <<<"$line")
+    nfail=$(sed -E 's/.* ([0-9]+) tests failed.*/\1/' <<<"$line")
+    passed=$((passed + total - nfail)); failed=$((failed + nfail))
+  else
+    status=1
+  fi
+done
+stamp "done"
+echo "all presets (${presets[*]}): $passed passed, $failed failed"
+exit "$status"

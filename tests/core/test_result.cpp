@@ -1,0 +1,34 @@
+#include "skincap/core/result.hpp"
+
+#include <gtest/gtest.h>
+
+namespace skincap {
+namespace {
+
+Result<int> parse_positive(int x) {
+    if (x <= 0)
+        return make_error(Errc::invalid_argument, "x must be positive");
+    return x;
+}
+
+TEST(Result, CarriesValueOrError) {
+    auto good = parse_positive(3);
+    ASSERT_TRUE(good.ok());
+    EXPECT_EQ(*good, 3);
+    auto bad = parse_positive(-1);
+    ASSERT_FALSE(bad.ok());
+    EXPECT_EQ(bad.error().code, Errc::invalid_argument);
+    EXPECT_EQ(bad.error().message, "x must be positive");
+    EXPECT_STREQ(errc_name(bad.error().code), "invalid argument");
+}
+
+TEST(Result, VoidStatus) {
+    Status s;
+    EXPECT_TRUE(s.ok());
+    Status e = make_error(Errc::timeout, "late");
+    EXPECT_FALSE(e.ok());
+    EXPECT_EQ(e.error().code, Errc::timeout);
+}
+
+}  // namespace
+}  // namespace skincap

@@ -1,0 +1,34 @@
+// `skincap`: the workstation command. Subcommands are registered from commands.hpp; exceptions end
+// here as a message and a non-zero exit.
+#include <cstdio>
+#include <exception>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+
+#include "commands.hpp"
+
+int main(int argc, char** argv) {
+    CLI::App app{"skincap: stereo capture of skin motion with calibrated fabrics"};
+    app.require_subcommand(1);
+    app.set_version_flag("--version", SKINCAP_VERSION);
+
+    std::vector<skincap::tools::Command> commands;
+
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+        return app.exit(e);
+    }
+    for (auto& c : commands) {
+        if (c.app != nullptr && c.app->parsed()) {
+            try {
+                return c.run();
+            } catch (const std::exception& e) {
+                std::fprintf(stderr, "skincap %s: %s\n", c.app->get_name().c_str(), e.what());
+                return 1;
+            }
+        }
+    }
+    return 2;
+}
