@@ -11,6 +11,7 @@ option(SKINCAP_BUILD_BENCH "Build the Google Benchmark programs (run on demand)"
 option(SKINCAP_WITH_LIBCAMERA "Build the libcamera camera backend" ON)
 option(SKINCAP_WITH_GPIOD "Build the libgpiod trigger backend" ON)
 option(SKINCAP_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(SKINCAP_FUZZ "Build only the libFuzzer targets (clang; the `fuzz` preset)" OFF)
 # Tests that take minutes under qemu's emulation of SIMD code are labelled `heavy`; the aarch64 test
 # preset leaves them out (README, "Tests").
 
@@ -24,6 +25,15 @@ if(SKINCAP_BUILD_TESTS)
 endif()
 
 # One way only: core <- hal, net <- firmware, tools. Each target links just what it may use.
+if(SKINCAP_FUZZ)
+  # The fuzz tree (clang, -fsanitize=fuzzer) builds the parsers and their fuzz targets only.
+  enable_testing()
+  add_subdirectory(core)
+  add_subdirectory(net)
+  add_subdirectory(tests/fuzz)
+  return()
+endif()
+
 add_subdirectory(core)
 add_subdirectory(hal)
 add_subdirectory(net)

@@ -16,3 +16,10 @@ endif()
 function(skincap_component target)
   target_link_libraries(${target} PRIVATE skincap_options)
 endfunction()
+
+if(SKINCAP_FUZZ)
+  # Coverage instrumentation for the libraries under test too, not only the fuzz entry points.
+  target_compile_options(skincap_options INTERFACE
+    -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  target_link_options(skincap_options INTERFACE -fsanitize=address,undefined)
+endif()

@@ -1,0 +1,22 @@
+# libFuzzer targets for every parser of outside input (takes, configs, datagrams). Built by the `fuzz`
+# preset (clang); each runs a bounded number of executions as a test, longer on demand:
+#   build/fuzz/tests/fuzz/<target> -max_total_time=600 <corpus-dir>
+#   skincap_fuzz(<name> SOURCES ... LIBS ... [RUNS n])
+if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  message(FATAL_ERROR "SKINCAP_FUZZ needs clang (Debian packages clang, libclang-rt-14-dev): use the fuzz preset")
+endif()
+function(skincap_fuzz name)
+  cmake_parse_arguments(F "" "RUNS" "SOURCES;LIBS" ${ARGN})
+  if(NOT F_RUNS)
+    set(F_RUNS 20000)
+  endif()
+  add_executable(${name} ${F_SOURCES})
+  target_link_libraries(${name} PRIVATE ${F_LIBS})
+  target_link_options(${name} PRIVATE -fsanitize=fuzzer)
+  skincap_component(${name})
+  set(corpus ${CMAKE_CURRENT_BINARY_DIR}/${name}.corpus)
+  file(MAKE_DIRECTORY ${corpus})
+  # -seed fixes libFuzzer's mutations so a run is repeatable.
+  add_test(NAME ${name} COMMAND ${name} -runs=${F_RUNS} -seed=1 -max_len=65536 ${corpus}
+           ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${name})
+endfunction()
