@@ -4,8 +4,22 @@ add_library(skincap_core STATIC
   src/result.cpp
   src/calibration.cpp
   src/take.cpp
+  src/take_csv.cpp
+  src/take_io.cpp
+  src/csv.cpp
   src/scene.cpp
   src/frame_pairing.cpp
+  src/lattice.cpp
+  src/mesh.cpp
+  src/overlay.cpp
+  src/ply.cpp
+  src/rest_init.cpp
+  src/rest_model.cpp
+  src/scoring.cpp
+  src/tracker.cpp
+  src/triangulation.cpp
+  src/stereo_calibration.cpp
+  src/xcorner.cpp
 )
 target_include_directories(skincap_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(skincap_core PUBLIC Eigen3::Eigen ${SKINCAP_OPENCV_LIBS})

@@ -1,2 +1,17 @@
-# skincap_hal: camera, trigger and clock interfaces and their sim backend. Builds on skincap_core.
-# Filled in by the simulation issue.
+# skincap_hal: camera, trigger and clock interfaces (include/), the helpers backends share (src/),
+# and one folder per backend. Builds on skincap_core only; a backend adds its device library.
+add_library(skincap_hal STATIC
+  src/clock.cpp
+  src/buffer_pool.cpp
+  src/frame_queue.cpp
+  src/stereo_rig.cpp
+  src/paired_capture.cpp
+)
+target_include_directories(skincap_hal PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(skincap_hal PUBLIC skincap_core Threads::Threads)
+skincap_component(skincap_hal)
+
+# Backends: one folder and one line each (README.md). Device backends go behind their option, e.g.
+#   if(SKINCAP_WITH_LIBCAMERA) add_subdirectory(libcamera) endif()
+add_subdirectory(sim)
+add_subdirectory(replay)

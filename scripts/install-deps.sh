@@ -21,6 +21,7 @@ host_pkgs=(
   libopencv-dev libeigen3-dev libboost-dev libgpiod-dev libcamera-dev libsystemd-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev libyaml-cpp-dev libspdlog-dev
+  python3-meshio  # a real PLY reader for the tests
 )
 arm_pkgs=(g++-aarch64-linux-gnu qemu-user mmdebstrap)
 

@@ -1,7 +1,12 @@
 # The `skincap` workstation command: one program, one source pair per subcommand.
 add_executable(skincap
   skincap/main.cpp
+  skincap/cmd_calibrate.cpp
+  skincap/cmd_reconstruct.cpp
+  skincap/cmd_score.cpp
+  skincap/cmd_sim.cpp
 )
 target_compile_definitions(skincap PRIVATE SKINCAP_VERSION="${PROJECT_VERSION}")
-target_link_libraries(skincap PRIVATE skincap_core CLI11::CLI11 spdlog::spdlog)
+target_link_libraries(skincap PRIVATE skincap_core skincap_hal skincap_hal_sim CLI11::CLI11
+                                      spdlog::spdlog)
 skincap_component(skincap)

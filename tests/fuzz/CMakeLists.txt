@@ -20,3 +20,6 @@ function(skincap_fuzz name)
   add_test(NAME ${name} COMMAND ${name} -runs=${F_RUNS} -seed=1 -max_len=65536 ${corpus}
            ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${name})
 endfunction()
+
+skincap_fuzz(fuzz_ply SOURCES fuzz_ply.cpp LIBS skincap_core)
+skincap_fuzz(fuzz_take SOURCES fuzz_take.cpp LIBS skincap_core RUNS 20000)

@@ -1,1 +1,13 @@
 # Tests of tools/.
+# Runs the built `skincap calibrate` on the sample pairs and reads calib.yml back.
+skincap_test(test_tools_calibrate SOURCES test_calibrate.cpp LIBS skincap_core LABELS heavy)
+target_compile_definitions(test_tools_calibrate PRIVATE SKINCAP_BIN="$<TARGET_FILE:skincap>")
+add_dependencies(test_tools_calibrate skincap)
+# Runs the built `skincap sim` (renders full-size frames) and reads the take back.
+skincap_test(test_tools_sim SOURCES test_sim.cpp LIBS skincap_core LABELS heavy)
+target_compile_definitions(test_tools_sim PRIVATE SKINCAP_BIN="$<TARGET_FILE:skincap>")
+add_dependencies(test_tools_sim skincap)
+# Runs `skincap sim`, `reconstruct` and `score` end to end on a small simulated take.
+skincap_test(test_tools_reconstruct SOURCES test_reconstruct.cpp LIBS skincap_core LABELS heavy)
+target_compile_definitions(test_tools_reconstruct PRIVATE SKINCAP_BIN="$<TARGET_FILE:skincap>")
+add_dependencies(test_tools_reconstruct skincap)

@@ -17,5 +17,9 @@ struct Command {
 
 // One line per subcommand; each lives in cmd_<name>.cpp.
 // (Filled in as subcommands land.)
+Command register_calibrate(CLI::App& app);
+Command register_reconstruct(CLI::App& app);
+Command register_score(CLI::App& app);
+Command register_sim(CLI::App& app);
 
 }  // namespace skincap::tools

@@ -14,6 +14,10 @@ int main(int argc, char** argv) {
     app.set_version_flag("--version", SKINCAP_VERSION);
 
     std::vector<skincap::tools::Command> commands;
+    commands.push_back(skincap::tools::register_calibrate(app));
+    commands.push_back(skincap::tools::register_reconstruct(app));
+    commands.push_back(skincap::tools::register_score(app));
+    commands.push_back(skincap::tools::register_sim(app));
 
     try {
         app.parse(argc, argv);

@@ -1,0 +1,149 @@
+// The per-frame core step (paper 5.2 to 6.2: predict, refine on the X-corners, triangulate,
+// validate) on both views of 1456x1088, next to a plain OpenCV pipeline on the same frames
+// (goodFeaturesToTrack once; per frame calcOpticalFlowPyrLK 21x21, 3 levels, cornerSubPix,
+// triangulatePoints). One thread. The fabric has 7 mm squares so that about 800 corners fill the
+// view.
+//   build/host/bench/bench_tracker
+//   valgrind --tool=callgrind --toggle-collect='skincap::core::Tracker::track*'
+//       build/host/bench/bench_tracker --benchmark_filter=CoreTrack --benchmark_min_time=0.01
+#include <benchmark/benchmark.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <memory>
+#include <vector>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
+
+#include "skincap/core/rest_model.hpp"
+#include "skincap/core/scene.hpp"
+#include "skincap/core/tracker.hpp"
+
+namespace {
+
+using namespace skincap::core;
+
+constexpr int kFrames = 24;
+
+struct Data {
+    StereoCalibration calib;
+    std::vector<cv::Mat> left, right;
+    RestModel rest;
+};
+
+const Data& data() {
+    static const std::unique_ptr<Data> d = [] {
+        auto out = std::make_unique<Data>();
+        SceneConfig cfg;
+        cfg.scenario = Scenario::bulge;
+        cfg.square_mm = 7.0;
+        cfg.seed = 1;
+        auto scene = SuitScene::create(cfg);
+        if (!scene) {
+            std::fprintf(stderr, "scene: %s\n", scene.error().message.c_str());
+            std::exit(1);
+        }
+        out->calib = scene->calibration();
+        for (int f = 0; f < kFrames; ++f) {
+            // A bulge from its fastest phase: real motion from frame to frame.
+            const int64_t t = 1'000'000'000LL + int64_t(f) * 1'000'000'000LL / 60;
+            cv::Mat l, r;
+            scene->render(0, t, uint64_t(f), l);
+            scene->render(1, t, uint64_t(f), r);
+            out->left.push_back(l);
+            out->right.push_back(r);
+        }
+        auto rest =
+            rest_model_from_images(out->left[0], out->right[0], out->calib, cfg.square_mm, {}, {});
+        if (!rest) {
+            std::fprintf(stderr, "rest model: %s\n", rest.error().message.c_str());
+            std::exit(1);
+        }
+        out->rest = std::move(*rest);
+        return out;
+    }();
+    return *d;
+}
+
+void BM_CoreTrackStereoFrame(benchmark::State& state) {
+    const Data& d = data();
+    std::unique_ptr<Tracker> tracker;
+    MeshFrame mesh;
+    int f = 0;
+    uint64_t state0 = 0, frames = 0;
+    for (auto _ : state) {
+        if (f == 0) {
+            state.PauseTiming();
+            auto created = Tracker::create(d.rest, d.calib, {});
+            tracker = std::move(created.value());
+            state.ResumeTiming();
+        }
+        if (!tracker->track(d.left[size_t(f)], d.right[size_t(f)], uint64_t(f), 0, mesh))
+            state.SkipWithError("track");
+        state0 += mesh.report.state_counts[0];
+        ++frames;
+        f = (f + 1) % kFrames;
+    }
+    state.counters["corners"] = double(d.rest.topology->vertex_count());
+    state.counters["state0_per_frame"] = double(state0) / double(frames);
+}
+BENCHMARK(BM_CoreTrackStereoFrame)->Unit(benchmark::kMillisecond);
+
+// The plain OpenCV pipeline, on the same frames and the same corners (features found once by
+// goodFeaturesToTrack on frame 0, paired between the views through the rest model).
+void BM_OpenCVPipeline(benchmark::State& state) {
+    const Data& d = data();
+    std::vector<cv::Point2f> init[2];
+    {
+        const cv::Mat* img[2] = {&d.left[0], &d.right[0]};
+        for (int v = 0; v < 2; ++v) {
+            std::vector<cv::Point2f> feats;
+            cv::goodFeaturesToTrack(*img[v], feats, 2000, 0.01, 5);
+            // Pair: the feature nearest to each rest vertex in this view.
+            for (const cv::Point2f& p : d.rest.rest_px[size_t(v)]) {
+                cv::Point2f best = p;
+                double bd = 1e9;
+                for (const auto& q : feats)
+                    if (cv::norm(q - p) < bd)
+                        bd = cv::norm(q - p), best = q;
+                init[v].push_back(best);
+            }
+        }
+    }
+    const cv::Mat P1 = cv::Mat::eye(3, 4, CV_64F);
+    cv::Mat P2(3, 4, CV_64F);
+    cv::Mat(d.calib.R).copyTo(P2(cv::Rect(0, 0, 3, 3)));
+    cv::Mat(d.calib.T_mm).copyTo(P2(cv::Rect(3, 0, 1, 3)));
+    std::vector<cv::Point2f> pts[2], next[2], und[2];
+    std::vector<uchar> status;
+    std::vector<float> err;
+    cv::Mat X;
+    int f = 0;
+    const cv::TermCriteria sub(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, 0.01);
+    for (auto _ : state) {
+        if (f == 0) {
+            pts[0] = init[0];
+            pts[1] = init[1];
+            f = 1;
+        }
+        const cv::Mat* prev[2] = {&d.left[size_t(f - 1)], &d.right[size_t(f - 1)]};
+        const cv::Mat* cur[2] = {&d.left[size_t(f)], &d.right[size_t(f)]};
+        for (int v = 0; v < 2; ++v) {
+            cv::calcOpticalFlowPyrLK(*prev[v], *cur[v], pts[v], next[v], status, err,
+                                     cv::Size(21, 21), 3);
+            cv::cornerSubPix(*cur[v], next[v], cv::Size(5, 5), cv::Size(-1, -1), sub);
+            cv::undistortPoints(next[v], und[v], cv::Mat(d.calib.intrinsics(v)),
+                                d.calib.distortion(v));
+            pts[v].swap(next[v]);
+        }
+        cv::triangulatePoints(P1, P2, und[0], und[1], X);
+        benchmark::DoNotOptimize(X.data);
+        f = (f + 1) % kFrames;
+    }
+    state.counters["corners"] = double(init[0].size());
+}
+BENCHMARK(BM_OpenCVPipeline)->Unit(benchmark::kMillisecond);
+
+}  // namespace

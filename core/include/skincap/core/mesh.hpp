@@ -1,0 +1,54 @@
+// The mesh model: what the core produces per stereo frame and what the box streams. The topology
+// (grid coordinates and quad faces) is fixed by the rest pose; each frame carries positions and
+// states only.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+namespace skincap::core {
+
+// Per-vertex state (paper sections 6 to 6.5). The values are on the wire and in PLY files: keep
+// them.
+enum class VertexState : uint8_t {
+    triangulated = 0,  // seen in two views, passed the validity criterion
+    one_view = 1,      // re-estimated from one view and its neighbours' distances (section 6.3)
+    interpolated = 2,  // hidden in both views, filled from its neighbours (section 6.4)
+    lost = 3,          // no estimate; position is the last known one
+};
+constexpr int kVertexStateCount = 4;
+
+struct MeshTopology {
+    std::vector<cv::Point2i> grid_uv;                // integer grid coordinates, one per vertex
+    std::vector<std::array<int32_t, 4>> neighbours;  // 4-neighbours (+u, +v, -u, -v), -1 where none
+    std::vector<std::array<uint32_t, 4>> quads;      // faces, counter-clockwise in (u,v)
+
+    size_t vertex_count() const { return grid_uv.size(); }
+
+    // Builds neighbours and quads from grid coordinates (a quad wherever all four corners exist).
+    static MeshTopology from_grid(std::vector<cv::Point2i> grid_uv);
+};
+
+struct FrameReport {
+    std::array<uint32_t, kVertexStateCount> state_counts{};
+    double edge_mean_mm = 0;   // mean 4-neighbour edge length of this frame's state-0 vertices [mm]
+    double edge_sigma_mm = 0;  // its standard deviation [mm]
+};
+
+struct MeshFrame {
+    uint64_t frame_index = 0;
+    int64_t capture_ns = 0;  // mid-exposure [ns, box clock]
+    std::shared_ptr<const MeshTopology> topology;
+    std::vector<cv::Point3f> pos_mm;  // left-camera frame [mm], one per topology vertex
+    std::vector<VertexState> state;
+    FrameReport report;
+
+    // Counts states and edge statistics from pos_mm/state into report.
+    void update_report();
+};
+
+}  // namespace skincap::core

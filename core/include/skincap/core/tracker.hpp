@@ -1,0 +1,78 @@
+// Per-frame tracking and reconstruction (paper sections 5.2, 6, 6.2): every lattice corner is
+// predicted from its previous 3D motion, found again on its X-corner in both views (so tracking
+// never drifts), triangulated, and checked by the validity criterion. Corners that come into view
+// later join the lattice with their grid coordinates once they pass the edge statistics.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "skincap/core/calibration.hpp"
+#include "skincap/core/mesh.hpp"
+#include "skincap/core/rest_model.hpp"
+#include "skincap/core/result.hpp"
+#include "skincap/core/xcorner.hpp"
+
+namespace skincap::core {
+
+// Time source for the per-stage times of the report. core has no clock: the caller lends one.
+class StageClock {
+  public:
+    virtual ~StageClock() = default;
+    virtual int64_t now_ns() = 0;
+};
+
+struct TrackerParams {
+    XCornerParams xcorner;
+    int min_search_radius_px = 3;  // X-corner search window around the prediction [px] ...
+    int max_search_radius_px = 8;  // ... grown with the predicted image motion, capped
+    double validity_c = 2.5;       // paper (1): mu - c sigma <= d_ij <= mu + c sigma
+    // The paper's sigma comes from a real suit's uneven stretch at rest (2.5 mm of 25 mm). A suit
+    // that is evenly stretched at rest gives a sigma of measurement noise only, which would flag
+    // every bulge: sigma is floored at this fraction of mu (the fabric's elasticity).
+    double elasticity = 0.12;
+    // Frame-to-frame change of an edge, beyond which the edge fails too [mm]. Catches a gross error
+    // (a tracker on the wrong corner, a false match) long before the global band does.
+    double max_edge_change_mm = 3.0;
+    double max_epipolar_px = 2.0;  // a pair of fixes farther from epipolar geometry is rejected
+    bool extend_lattice = true;    // join corners that come into view
+};
+
+enum class TrackStage { refine = 0, triangulate = 1, validate = 2, extend = 3 };
+constexpr int kTrackStages = 4;
+const char* track_stage_name(TrackStage s);
+
+class Tracker {
+  public:
+    static Result<std::unique_ptr<Tracker>> create(const RestModel& rest,
+                                                   const StereoCalibration& calib,
+                                                   const TrackerParams& params);
+    ~Tracker();
+    Tracker(const Tracker&) = delete;
+    Tracker& operator=(const Tracker&) = delete;
+
+    // Tracks one stereo pair (CV_8UC1, the calibration's size) into out. Frame 0 of a take is the
+    // rest pose itself. stage_ns (optional) receives the time of each stage.
+    Status track(const cv::Mat& left, const cv::Mat& right, uint64_t frame_index,
+                 int64_t capture_ns, MeshFrame& out, StageClock* clock = nullptr,
+                 std::array<int64_t, kTrackStages>* stage_ns = nullptr);
+
+    // The current topology (grows as corners join) and each view's corner positions [px] after the
+    // last frame, with whether the corner was found on its X-corner in that view.
+    std::shared_ptr<const MeshTopology> topology() const;
+    const std::vector<cv::Point2f>& image_points(int view) const;
+    const std::vector<uint8_t>& found(int view) const;
+    double mu_mm() const;
+    double sigma_mm() const;  // the floored sigma the criterion uses
+
+  private:
+    struct Impl;
+    explicit Tracker(std::unique_ptr<Impl> impl);
+    std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace skincap::core

@@ -1,0 +1,684 @@
+#include "skincap/core/tracker.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <string>
+#include <unordered_map>
+#include <unordered_set>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/video/tracking.hpp>
+
+#include "skincap/core/triangulation.hpp"
+
+namespace skincap::core {
+namespace {
+
+const cv::Point2i kStep[4] = {{1, 0}, {0, 1}, {-1, 0}, {0, -1}};  // MeshTopology's neighbour order
+
+int64_t uv_key(cv::Point2i p) {
+    return (int64_t(p.x) << 32) ^ uint32_t(p.y);
+}
+
+double dist(const cv::Point3d& a, const cv::Point3d& b) {
+    return cv::norm(a - b);
+}
+
+constexpr uint16_t kNoAngle = 0xFFFF;
+
+// The same kind of X-corner: bright-sector bisectors (half-turn binary angles) within 45 degrees.
+// An edge neighbour's is 90 degrees off. Polarity (the bisector's quadrant) would flip when the
+// fabric turns in the image past 45 degrees (an elbow flexing): the angle is followed instead.
+bool same_kind(uint16_t a, uint16_t b) {
+    int d = std::abs(int(a) - int(b)) % 32768;
+    d = std::min(d, 32768 - d);
+    return d < 8192;
+}
+
+}  // namespace
+
+const char* track_stage_name(TrackStage s) {
+    switch (s) {
+        case TrackStage::refine:
+            return "refine";
+        case TrackStage::triangulate:
+            return "triangulate";
+        case TrackStage::validate:
+            return "validate";
+        case TrackStage::extend:
+            return "extend";
+    }
+    return "?";
+}
+
+struct Tracker::Impl {
+    StereoCalibration calib;
+    TrackerParams prm;
+    NormalizedView nv[2];
+    cv::Matx33d E;
+    double f_right = 1;
+    cv::Vec3d rvec[2], tvec[2];
+    double mu = 0, sigma = 0;  // sigma floored by elasticity
+    uint64_t frames = 0;
+
+    std::shared_ptr<const MeshTopology> topo;
+    std::unordered_set<int64_t> known;             // uv keys of the topology
+    std::unordered_map<int64_t, size_t> index_of;  // uv key -> vertex
+    // Per vertex.
+    std::vector<cv::Point3d> X1, X2;
+    std::vector<uint8_t> has1, has2;
+    std::array<std::vector<int8_t>, 2> pol;       // at rest (+1/-1, 0 unknown)
+    std::array<std::vector<uint16_t>, 2> bright;  // last bright-sector bisector, kNoAngle unknown
+
+    // A fix is this vertex's corner if it is of the kind last seen there (or, before any was seen,
+    // of the rest pose's polarity).
+    bool kind_ok(int v, size_t i, const XCornerFix& f) const {
+        if (!f.found)
+            return false;
+        const uint16_t b = bright[size_t(v)][i];
+        if (b != kNoAngle)
+            return same_kind(f.corner.bright_angle, b);
+        return pol[size_t(v)][i] == 0 || f.corner.polarity == pol[size_t(v)][i];
+    }
+    std::array<std::vector<cv::Point2f>, 2> px;      // after the last frame [px]
+    std::array<std::vector<cv::Point2f>, 2> px_old;  // the frame before
+    std::array<std::vector<uint8_t>, 2> found;       // found on its X-corner in the last frame
+    std::array<std::vector<uint8_t>, 2> found_old;   // and in the frame before
+    // Per view and vertex, its image offset from each 4-neighbour when both were last found: where
+    // a corner is lost, its neighbours say where to look for it.
+    std::array<std::vector<std::array<cv::Point2f, 4>>, 2> offset;
+    std::array<std::vector<std::array<uint8_t, 4>>, 2> has_offset;
+    std::vector<std::array<cv::Point3f, 4>> offset3;  // X_i - X_j per neighbour, last both valid
+    std::vector<std::array<uint8_t, 4>> has_offset3;
+    std::vector<std::array<float, 2>> last_len;  // last accepted length of the +u and +v edges
+    std::vector<std::array<uint64_t, 2>> last_len_frame;
+    std::array<cv::Mat, 2> prev_img;  // for the optical-flow fallback
+
+    // Scratch, kept between frames (no allocation once sizes settle).
+    std::vector<cv::Point3d> Xp, Xt;
+    std::vector<cv::Point2d> proj;
+    std::array<std::vector<cv::Point2f>, 2> pred;
+    std::array<std::vector<XCornerFix>, 2> fixes;
+    std::vector<cv::Point2f> retry_pred, lk_in, lk_out;
+    std::vector<size_t> retry_idx;
+    std::vector<XCornerFix> retry_fix;
+    std::vector<uchar> lk_status;
+    std::vector<float> lk_err, vx, vy;
+    std::array<std::vector<cv::Point2d>, 2> norm;
+    std::vector<uint8_t> tri, valid;
+
+    void add_vertex(cv::Point2i uv, const cv::Point3d& X, const cv::Point2f p[2],
+                    const int8_t polarity[2], const uint16_t angle[2]) {
+        (void)uv;
+        X1.push_back(X);
+        X2.push_back(X);
+        has1.push_back(1);
+        has2.push_back(0);
+        for (int v = 0; v < 2; ++v) {
+            pol[size_t(v)].push_back(polarity[v]);
+            bright[size_t(v)].push_back(angle[v]);
+            px[size_t(v)].push_back(p[v]);
+            px_old[size_t(v)].push_back(p[v]);
+            found[size_t(v)].push_back(1);
+            found_old[size_t(v)].push_back(0);
+            offset[size_t(v)].push_back({});
+            has_offset[size_t(v)].push_back({0, 0, 0, 0});
+        }
+        last_len.push_back({0.f, 0.f});
+        last_len_frame.push_back({0, 0});
+        offset3.push_back({});
+        has_offset3.push_back({0, 0, 0, 0});
+    }
+
+    double epipolar_px(const cv::Point2d& l, const cv::Point2d& r) const {
+        const cv::Vec3d line = E * cv::Vec3d(l.x, l.y, 1);
+        const double n = std::hypot(line[0], line[1]);
+        return n > 0 ? std::abs(line.dot(cv::Vec3d(r.x, r.y, 1))) / n * f_right : 1e9;
+    }
+
+    bool edge_ok(double d, float last) const {
+        if (d < mu - prm.validity_c * sigma || d > mu + prm.validity_c * sigma)
+            return false;
+        return last <= 0.f || std::abs(d - double(last)) <= prm.max_edge_change_mm;
+    }
+
+    void project(int view, const std::vector<cv::Point3d>& X, std::vector<cv::Point2f>& out) {
+        proj.clear();
+        if (!X.empty()) {
+            cv::projectPoints(X, rvec[view], tvec[view], cv::Mat(calib.intrinsics(view)),
+                              calib.distortion(view), proj);
+        }
+        out.resize(X.size());
+        for (size_t i = 0; i < X.size(); ++i)
+            out[i] = cv::Point2f(proj[i]);
+    }
+
+    void extend(const cv::Mat* img[2]);
+    void predict_view(int v, const cv::Mat& img, int& radius);
+    void retry_view(int v, const cv::Mat& img);
+};
+
+// Prediction per corner: its 2D constant velocity where it was found in the last two frames; the
+// view's median motion where only in the last one; else its 3D prediction projected (guidance for
+// corners that were hidden). The search window grows with the fastest motion.
+void Tracker::Impl::predict_view(int v, const cv::Mat& img, int& radius) {
+    (void)img;
+    const size_t n = topo->vertex_count();
+    auto& pr = pred[size_t(v)];
+    const auto& p1 = px[size_t(v)];
+    const auto& p2 = px_old[size_t(v)];
+    const auto& f1 = found[size_t(v)];
+    const auto& f2 = found_old[size_t(v)];
+    radius = prm.min_search_radius_px;
+    if (frames == 0) {
+        pr = p1;  // the rest pose's own detections
+        return;
+    }
+    vx.clear();
+    vy.clear();
+    for (size_t i = 0; i < n; ++i) {
+        if (f1[i] && f2[i])
+            vx.push_back(p1[i].x - p2[i].x), vy.push_back(p1[i].y - p2[i].y);
+    }
+    cv::Point2f global(0, 0);
+    if (vx.size() >= 3) {
+        std::nth_element(vx.begin(), vx.begin() + long(vx.size() / 2), vx.end());
+        std::nth_element(vy.begin(), vy.begin() + long(vy.size() / 2), vy.end());
+        global = {vx[vx.size() / 2], vy[vy.size() / 2]};
+    }
+    project(v, Xp, pr);  // guidance where nothing better is known
+    float speed = 0;
+    for (size_t i = 0; i < n; ++i) {
+        if (f1[i] && f2[i]) {
+            const cv::Point2f d = p1[i] - p2[i];
+            pr[i] = p1[i] + d;
+            speed = std::max(speed, std::abs(d.x) + std::abs(d.y));
+        } else if (f1[i]) {
+            pr[i] = p1[i] + global;
+        } else {
+            // Lost: where its neighbours found in the last frame say it is (a stale projection
+            // lags the surface, and the window there may hold another corner).
+            cv::Point2f sum(0, 0);
+            int cnt = 0;
+            for (int k = 0; k < 4; ++k) {
+                const int32_t j = topo->neighbours[i][size_t(k)];
+                if (j < 0 || !f1[size_t(j)] || !has_offset[size_t(v)][i][size_t(k)])
+                    continue;
+                const cv::Point2f vj = f2[size_t(j)] ? p1[size_t(j)] - p2[size_t(j)] : global;
+                sum += p1[size_t(j)] + vj + offset[size_t(v)][i][size_t(k)];
+                ++cnt;
+            }
+            if (cnt > 0)
+                pr[i] = sum * (1.f / float(cnt));
+        }
+    }
+    radius = std::clamp(int(std::ceil(float(prm.min_search_radius_px) + 0.25f * speed)),
+                        prm.min_search_radius_px, prm.max_search_radius_px);
+}
+
+// A corner not found where predicted is looked for again: where its found neighbours say it is
+// (their last offsets to it), else where pyramidal Lucas-Kanade (paper 5.2) carries it from the
+// previous image: large motions, such as the first frame of a take that starts moving.
+void Tracker::Impl::retry_view(int v, const cv::Mat& img) {
+    const size_t n = topo->vertex_count();
+    auto& fx = fixes[size_t(v)];
+    auto ok = [&](size_t i) { return kind_ok(v, i, fx[i]); };
+    // Rounds: corners found again in one round tell where to look for their neighbours in the next,
+    // so a lost patch (a forearm that swung away) is taken back from its edge inwards.
+    for (int round = 0; round < 4; ++round) {
+        retry_idx.clear();
+        retry_pred.clear();
+        for (size_t i = 0; i < n; ++i) {
+            if (ok(i))
+                continue;
+            // A local affine map grid -> image from the found corners within two squares follows
+            // the patch's rotation and stretch; one or two found neighbours give their offsets.
+            const cv::Point2i uv = topo->grid_uv[i];
+            double a[6][7] = {};  // normal equations of the affine fit, augmented
+            int cnt = 0;
+            for (int dv = -2; dv <= 2; ++dv) {
+                for (int du = -2; du <= 2; ++du) {
+                    auto it = index_of.find(uv_key(uv + cv::Point2i(du, dv)));
+                    if ((du == 0 && dv == 0) || it == index_of.end() || !ok(it->second))
+                        continue;
+                    const cv::Point2f q = fx[it->second].corner.position_px;
+                    const double row[3] = {double(du), double(dv), 1.0};
+                    for (int r = 0; r < 3; ++r)
+                        for (int c = 0; c < 3; ++c) {
+                            a[r][c] += row[r] * row[c];
+                            a[r + 3][c + 3] += row[r] * row[c];
+                        }
+                    for (int r = 0; r < 3; ++r) {
+                        a[r][6] += row[r] * q.x;
+                        a[r + 3][6] += row[r] * q.y;
+                    }
+                    ++cnt;
+                }
+            }
+            cv::Point2f guess;
+            bool have = false;
+            if (cnt >= 3) {
+                cv::Matx33d M;
+                cv::Vec3d bx, by;
+                for (int r = 0; r < 3; ++r) {
+                    for (int c = 0; c < 3; ++c)
+                        M(r, c) = a[r][c];
+                    bx[r] = a[r][6];
+                    by[r] = a[r + 3][6];
+                }
+                cv::Vec3d sx, sy;
+                // Collinear neighbours leave M singular: fall through to the offsets.
+                if (cv::determinant(M) > 1e-6 && cv::solve(M, bx, sx) && cv::solve(M, by, sy)) {
+                    guess = cv::Point2f(float(sx[2]), float(sy[2]));  // the map at (du,dv) = 0
+                    have = true;
+                }
+            }
+            if (!have) {
+                cv::Point2f sum(0, 0);
+                int nk = 0;
+                for (int k = 0; k < 4; ++k) {
+                    const int32_t j = topo->neighbours[i][size_t(k)];
+                    if (j < 0 || !has_offset[size_t(v)][i][size_t(k)] || !ok(size_t(j)))
+                        continue;
+                    sum += fx[size_t(j)].corner.position_px + offset[size_t(v)][i][size_t(k)];
+                    ++nk;
+                }
+                if (nk > 0)
+                    guess = sum * (1.f / float(nk)), have = true;
+            }
+            if (have) {
+                retry_idx.push_back(i);
+                retry_pred.push_back(guess);
+            }
+        }
+        // Last resort in the first round, for corners seen in the previous frame whose
+        // surroundings are lost too (the first frame of a take that starts moving fast):
+        // pyramidal Lucas-Kanade (paper 5.2) carries them from the previous image.
+        if (round == 0 && !prev_img[size_t(v)].empty()) {
+            lk_in.clear();
+            std::vector<size_t> lk_idx;
+            std::vector<uint8_t> queued(n, 0);
+            for (size_t i : retry_idx)
+                queued[i] = 1;
+            for (size_t i = 0; i < n; ++i) {
+                if (!ok(i) && !queued[i] && found[size_t(v)][i]) {
+                    lk_idx.push_back(i);
+                    lk_in.push_back(px[size_t(v)][i]);
+                }
+            }
+            if (!lk_in.empty()) {
+                cv::calcOpticalFlowPyrLK(prev_img[size_t(v)], img, lk_in, lk_out, lk_status, lk_err,
+                                         cv::Size(21, 21), 3);
+                for (size_t q = 0; q < lk_idx.size(); ++q) {
+                    if (!lk_status[q])
+                        continue;
+                    retry_idx.push_back(lk_idx[q]);
+                    retry_pred.push_back(lk_out[q]);
+                }
+            }
+        }
+        if (retry_pred.empty())
+            return;
+        if (!refine_xcorners(img, retry_pred, prm.min_search_radius_px + 1, retry_fix, prm.xcorner))
+            return;
+        size_t refound = 0;
+        for (size_t q = 0; q < retry_idx.size(); ++q) {
+            const size_t i = retry_idx[q];
+            if (retry_fix[q].found) {
+                fx[i] = retry_fix[q];
+                refound += ok(i);
+            } else if (!fx[i].found) {
+                fx[i].corner.position_px = retry_pred[q];  // guidance for the next frame
+            }
+        }
+        if (refound == 0)
+            return;
+    }
+}
+
+Tracker::Tracker(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Tracker::~Tracker() = default;
+
+Result<std::unique_ptr<Tracker>> Tracker::create(const RestModel& rest,
+                                                 const StereoCalibration& calib,
+                                                 const TrackerParams& prm) {
+    if (!rest.topology || rest.topology->vertex_count() == 0)
+        return make_error(Errc::invalid_argument, "rest model has no vertices");
+    if (auto s = validate_xcorner_params(prm.xcorner); !s)
+        return s.error();
+    if (prm.min_search_radius_px < 1 || prm.max_search_radius_px < prm.min_search_radius_px)
+        return make_error(Errc::invalid_argument, "tracker: search radius range is empty");
+    if (!(prm.validity_c > 0))
+        return make_error(Errc::invalid_argument, "tracker: validity_c must be positive");
+    auto m = std::make_unique<Impl>();
+    m->calib = calib;
+    m->prm = prm;
+    for (int v = 0; v < 2; ++v) {
+        m->nv[v] = normalized_view(calib, v);
+        cv::Rodrigues(cv::Mat(calib.rotation(v)), m->rvec[v]);
+        m->tvec[v] = calib.translation_mm(v);
+    }
+    const cv::Vec3d t = calib.T_mm;
+    m->E = cv::Matx33d(0, -t[2], t[1], t[2], 0, -t[0], -t[1], t[0], 0) * calib.R;
+    m->f_right = 0.5 * (calib.M2(0, 0) + calib.M2(1, 1));
+    m->mu = rest.mu_mm;
+    m->sigma = std::max(rest.sigma_mm, prm.elasticity * rest.mu_mm);
+    m->topo = rest.topology;
+    const size_t n = rest.topology->vertex_count();
+    for (size_t i = 0; i < n; ++i) {
+        m->known.insert(uv_key(rest.topology->grid_uv[i]));
+        m->index_of[uv_key(rest.topology->grid_uv[i])] = i;
+        const cv::Point2f p[2] = {rest.rest_px[0][i], rest.rest_px[1][i]};
+        const int8_t pol[2] = {rest.polarity[0][i], rest.polarity[1][i]};
+        const uint16_t angle[2] = {kNoAngle, kNoAngle};
+        m->add_vertex(rest.topology->grid_uv[i], cv::Point3d(rest.rest_pos_mm[i]), p, pol, angle);
+    }
+    return std::unique_ptr<Tracker>(new Tracker(std::move(m)));
+}
+
+Status Tracker::track(const cv::Mat& left, const cv::Mat& right, uint64_t frame_index,
+                      int64_t capture_ns, MeshFrame& out, StageClock* clock,
+                      std::array<int64_t, kTrackStages>* stage_ns) {
+    Impl& m = *impl_;
+    const cv::Mat* img[2] = {&left, &right};
+    for (int v = 0; v < 2; ++v) {
+        if (img[v]->type() != CV_8UC1 || img[v]->size() != m.calib.image_size) {
+            return make_error(Errc::invalid_argument,
+                              std::string(v == 0 ? "left" : "right") + " image of frame " +
+                                  std::to_string(frame_index) +
+                                  " is not 8-bit grey of the calibration's size");
+        }
+    }
+    int64_t t_prev = clock ? clock->now_ns() : 0;
+    auto lap = [&](TrackStage s) {
+        if (!clock || !stage_ns)
+            return;
+        const int64_t t = clock->now_ns();
+        (*stage_ns)[size_t(s)] = t - t_prev;
+        t_prev = t;
+    };
+    if (stage_ns)
+        stage_ns->fill(0);
+
+    const size_t n = m.topo->vertex_count();
+    // 1. Predict each corner in each view and find it again on its X-corner.
+    m.Xp.resize(n);
+    for (size_t i = 0; i < n; ++i)
+        m.Xp[i] = m.has2[i] ? m.X1[i] + (m.X1[i] - m.X2[i]) : m.X1[i];
+    for (int v = 0; v < 2; ++v) {
+        int radius = m.prm.min_search_radius_px;
+        m.predict_view(v, *img[v], radius);
+        if (auto s = refine_xcorners(*img[v], m.pred[size_t(v)], radius, m.fixes[size_t(v)],
+                                     m.prm.xcorner);
+            !s)
+            return s.error();
+        m.retry_view(v, *img[v]);
+    }
+    lap(TrackStage::refine);
+
+    const MeshTopology& T0 = *m.topo;
+    // 2. Triangulate the corners found in both views (right polarity, epipolar consistent).
+    m.tri.assign(n, 0);
+    m.Xt.resize(n);
+    for (int v = 0; v < 2; ++v) {
+        auto& nm = m.norm[size_t(v)];
+        nm.resize(n);
+        for (size_t i = 0; i < n; ++i) {
+            const XCornerFix& f = m.fixes[size_t(v)][i];
+            const bool ok = m.kind_ok(v, i, f);
+            if (ok)
+                m.bright[size_t(v)][i] = f.corner.bright_angle;
+            m.found_old[size_t(v)][i] = m.found[size_t(v)][i];
+            m.px_old[size_t(v)][i] = m.px[size_t(v)][i];
+            m.found[size_t(v)][i] = ok;
+            m.px[size_t(v)][i] = ok ? f.corner.position_px : m.pred[size_t(v)][i];
+            nm[i] = cv::Point2d(m.px[size_t(v)][i]);
+        }
+        normalize_points(m.calib, v, nm);
+        const auto& f = m.found[size_t(v)];
+        const auto& p = m.px[size_t(v)];
+        for (size_t i = 0; i < n; ++i) {
+            if (!f[i])
+                continue;
+            for (int k = 0; k < 4; ++k) {
+                const int32_t j = T0.neighbours[i][size_t(k)];
+                if (j < 0 || !f[size_t(j)])
+                    continue;
+                m.offset[size_t(v)][i][size_t(k)] = p[i] - p[size_t(j)];
+                m.has_offset[size_t(v)][i][size_t(k)] = 1;
+            }
+        }
+    }
+    for (size_t i = 0; i < n; ++i) {
+        if (!m.found[0][i] || !m.found[1][i])
+            continue;
+        if (m.epipolar_px(m.norm[0][i], m.norm[1][i]) > m.prm.max_epipolar_px)
+            continue;
+        const cv::Point2d x[2] = {m.norm[0][i], m.norm[1][i]};
+        cv::Point3d X;
+        if (triangulate_dlt(m.nv, x, 2, X))
+            m.Xt[i] = X, m.tri[i] = 1;
+    }
+    lap(TrackStage::triangulate);
+
+    // 3. Validity criterion (paper 6.2) on every edge between triangulated corners; a corner fails
+    //    when at least half of its edges fail (its neighbours, with one bad edge each, survive).
+    m.valid.assign(n, 0);
+    const MeshTopology& T = *m.topo;
+    for (size_t i = 0; i < n; ++i) {
+        if (!m.tri[i])
+            continue;
+        int edges = 0, fails = 0;
+        for (int k = 0; k < 4; ++k) {
+            const int32_t j = T.neighbours[i][size_t(k)];
+            if (j < 0 || !m.tri[size_t(j)])
+                continue;
+            // The +u/+v edge of i, or the +u/+v edge of j pointing back at i; only a recent length
+            // says how much an edge may change.
+            const size_t a = k < 2 ? i : size_t(j), e = size_t(k < 2 ? k : k - 2);
+            const float last = m.frames - m.last_len_frame[a][e] <= 2 ? m.last_len[a][e] : 0.f;
+            ++edges;
+            if (!m.edge_ok(dist(m.Xt[i], m.Xt[size_t(j)]), last))
+                ++fails;
+        }
+        // A corner none of whose neighbours could be checked keeps to its own motion.
+        // And with a motion history, the corner must be near its prediction: a tracker that jumped
+        // to another corner next to its only checked neighbour keeps that edge's length, not its
+        // own path.
+        const double jump = dist(m.Xt[i], m.Xp[i]);
+        // Without a motion history (just found again), its offsets to its neighbours must be the
+        // ones it had: the local fabric turns slowly; a corner one diagonal off turns them by 90
+        // deg.
+        if (!m.has2[i] && edges > 0) {
+            for (int k = 0; k < 4; ++k) {
+                const int32_t j = T.neighbours[i][size_t(k)];
+                if (j < 0 || !m.tri[size_t(j)] || !m.has_offset3[i][size_t(k)])
+                    continue;
+                const cv::Point3d off = m.Xt[i] - m.Xt[size_t(j)];
+                if (cv::norm(off - cv::Point3d(m.offset3[i][size_t(k)])) > 0.5 * m.mu)
+                    ++fails;
+            }
+        }
+        m.valid[i] = edges > 0 ? (2 * fails < edges && (!m.has2[i] || jump < 0.5 * m.mu))
+                               : (m.has2[i] && jump < m.prm.max_edge_change_mm);
+    }
+    lap(TrackStage::validate);
+
+    // 4. Update the state. Invalid corners keep their last position (state 3 until the occlusion
+    //    handling estimates them); their prediction is their last position.
+    for (size_t i = 0; i < n; ++i) {
+        if (m.valid[i]) {
+            m.X2[i] = m.X1[i];
+            m.has2[i] = m.has1[i];
+            m.X1[i] = m.Xt[i];
+            m.has1[i] = 1;
+        } else {
+            m.has2[i] = 0;
+        }
+    }
+    for (size_t i = 0; i < n; ++i) {
+        if (!m.valid[i])
+            continue;
+        for (int k = 0; k < 2; ++k) {
+            const int32_t j = T.neighbours[i][size_t(k)];
+            if (j >= 0 && m.valid[size_t(j)]) {
+                m.last_len[i][size_t(k)] = float(dist(m.X1[i], m.X1[size_t(j)]));
+                m.last_len_frame[i][size_t(k)] = m.frames;
+            }
+        }
+    }
+    for (size_t i = 0; i < n; ++i) {
+        if (!m.valid[i])
+            continue;
+        for (int k = 0; k < 4; ++k) {
+            const int32_t j = T.neighbours[i][size_t(k)];
+            if (j < 0 || !m.valid[size_t(j)])
+                continue;
+            m.offset3[i][size_t(k)] = cv::Point3f(m.X1[i] - m.X1[size_t(j)]);
+            m.has_offset3[i][size_t(k)] = 1;
+        }
+    }
+    if (m.prm.extend_lattice && m.frames > 0)
+        m.extend(img);
+    lap(TrackStage::extend);
+    // The optical-flow fallback needs the previous images (buffers reused: no allocation).
+    for (int v = 0; v < 2; ++v)
+        img[v]->copyTo(m.prev_img[size_t(v)]);
+    ++m.frames;
+
+    const size_t nn = m.topo->vertex_count();
+    out.frame_index = frame_index;
+    out.capture_ns = capture_ns;
+    out.topology = m.topo;
+    out.pos_mm.resize(nn);
+    out.state.resize(nn);
+    for (size_t i = 0; i < nn; ++i) {
+        out.pos_mm[i] = cv::Point3f(m.X1[i]);
+        const bool ok = i < n ? m.valid[i] != 0 : true;  // joined this frame: just validated
+        out.state[i] = ok ? VertexState::triangulated : VertexState::lost;
+    }
+    out.update_report();
+    return {};
+}
+
+// Corners that come into view (the arm turns) join the lattice: at each valid border corner, the
+// missing grid neighbour is predicted by continuing the line through it, searched in both views
+// with the polarity a neighbour must have, triangulated, and accepted only if its edge to the
+// border corner passes the edge statistics.
+void Tracker::Impl::extend(const cv::Mat* img[2]) {
+    const MeshTopology& T = *topo;
+    const size_t n = T.vertex_count();
+    struct Proposal {
+        cv::Point2i uv;
+        size_t from, back;  // the border corner and the one behind it on the same grid line
+        float step_px;      // length of the continued line's step in the left view
+    };
+    std::vector<Proposal> props;
+    std::unordered_set<int64_t> proposed;
+    std::array<std::vector<cv::Point2f>, 2> where;
+    for (size_t i = 0; i < n; ++i) {
+        if (!valid[i] || !found[0][i] || !found[1][i])
+            continue;
+        for (int k = 0; k < 4; ++k) {
+            if (T.neighbours[i][size_t(k)] >= 0)
+                continue;
+            const cv::Point2i uv = T.grid_uv[i] + kStep[k];
+            if (known.count(uv_key(uv)) || !proposed.insert(uv_key(uv)).second)
+                continue;
+            const int32_t back = T.neighbours[i][size_t((k + 2) % 4)];
+            if (back < 0 || !valid[size_t(back)])
+                continue;
+            const cv::Point2f step = px[0][i] - px[0][size_t(back)];
+            props.push_back({uv, i, size_t(back), float(cv::norm(step))});
+            for (int v = 0; v < 2; ++v) {
+                const cv::Point2f p = px[size_t(v)][i], q = px[size_t(v)][size_t(back)];
+                where[size_t(v)].push_back(p + (p - q));
+            }
+        }
+    }
+    if (props.empty())
+        return;
+    std::array<std::vector<XCornerFix>, 2> fx;
+    for (int v = 0; v < 2; ++v) {
+        if (!refine_xcorners(*img[v], where[size_t(v)], prm.max_search_radius_px, fx[size_t(v)],
+                             prm.xcorner))
+            return;
+    }
+    std::vector<cv::Point2i> grid = T.grid_uv;
+    bool grew = false;
+    for (size_t p = 0; p < props.size(); ++p) {
+        const size_t from = props[p].from;
+        cv::Point2d nmz[2];
+        cv::Point2f at[2];
+        int8_t polarity[2];
+        uint16_t angle[2];
+        bool ok = true;
+        for (int v = 0; v < 2 && ok; ++v) {
+            const XCornerFix& f = fx[size_t(v)][p];
+            // An edge neighbour is of the other kind than the corner it continues from.
+            ok = f.found && !same_kind(f.corner.bright_angle, bright[size_t(v)][from]);
+            if (!ok)
+                break;
+            at[v] = f.corner.position_px;
+            polarity[v] = f.corner.polarity;
+            angle[v] = f.corner.bright_angle;
+            std::vector<cv::Point2d> one{cv::Point2d(at[v])};
+            normalize_points(calib, v, one);
+            nmz[v] = one[0];
+        }
+        if (!ok || epipolar_px(nmz[0], nmz[1]) > prm.max_epipolar_px)
+            continue;
+        // Found near where the line predicts it, and not back on the corner it continues from.
+        const float step_px = props[p].step_px;
+        if (cv::norm(at[0] - where[0][p]) > 0.4 * step_px ||
+            cv::norm(at[0] - px[0][from]) < 0.5 * step_px)
+            continue;
+        cv::Point3d X;
+        if (!triangulate_dlt(nv, nmz, 2, X) || !edge_ok(dist(X, X1[from]), 0.f))
+            continue;
+        // The surface is smooth: the new corner continues the 3D line through its two neighbours
+        // (a corner one square off sideways misses by a square).
+        const cv::Point3d line = 2.0 * X1[from] - X1[props[p].back];
+        if (dist(X, line) > 0.35 * mu)
+            continue;
+        // Every other lattice neighbour the new corner has must agree with the edge statistics,
+        // and it must not be a corner the lattice has already (a lattice that wrapped around).
+        bool consistent = true;
+        for (int k = 0; k < 4 && consistent; ++k) {
+            auto it = index_of.find(uv_key(props[p].uv + kStep[k]));
+            if (it == index_of.end() || it->second == from || it->second >= n || !valid[it->second])
+                continue;
+            consistent = edge_ok(dist(X, X1[it->second]), 0.f);
+        }
+        for (size_t j = 0; j < X1.size() && consistent; ++j)
+            consistent = dist(X, X1[j]) >= 0.5 * mu;
+        if (!consistent)
+            continue;
+        grid.push_back(props[p].uv);
+        known.insert(uv_key(props[p].uv));
+        index_of[uv_key(props[p].uv)] = X1.size();
+        add_vertex(props[p].uv, X, at, polarity, angle);
+        grew = true;
+    }
+    if (grew)
+        topo = std::make_shared<MeshTopology>(MeshTopology::from_grid(std::move(grid)));
+}
+
+std::shared_ptr<const MeshTopology> Tracker::topology() const {
+    return impl_->topo;
+}
+const std::vector<cv::Point2f>& Tracker::image_points(int view) const {
+    return impl_->px[size_t(view & 1)];
+}
+const std::vector<uint8_t>& Tracker::found(int view) const {
+    return impl_->found[size_t(view & 1)];
+}
+double Tracker::mu_mm() const {
+    return impl_->mu;
+}
+double Tracker::sigma_mm() const {
+    return impl_->sigma;
+}
+
+}  // namespace skincap::core

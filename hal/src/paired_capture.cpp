@@ -1,0 +1,50 @@
+#include "skincap/hal/paired_capture.hpp"
+
+namespace skincap::hal {
+
+Result<std::unique_ptr<PairedCapture>> PairedCapture::create(StereoRig& rig, Trigger& trigger,
+                                                             const core::PairingConfig& config) {
+    auto pairer = core::FramePairer<Frame>::create(config);
+    if (!pairer) {
+        return pairer.error();
+    }
+    return std::unique_ptr<PairedCapture>(new PairedCapture(rig, trigger, std::move(*pairer)));
+}
+
+Status PairedCapture::take_edge(Result<TriggerEdge> e, bool& got) {
+    got = e.ok();
+    if (e) {
+        pairer_.add_edge(e->sequence, e->timestamp_ns);
+        return {};
+    }
+    const Errc c = e.error().code;
+    if (c == Errc::timeout || c == Errc::unavailable || c == Errc::not_found) {
+        return {};
+    }
+    return e.error();
+}
+
+Status PairedCapture::poll(int64_t timeout_ns) {
+    // Block on the trigger: its edge comes before the frames it causes.
+    bool got = false;
+    if (auto st = take_edge(trigger_.wait_edge(timeout_ns), got); !st) {
+        return st;
+    }
+    while (got) {
+        if (auto st = take_edge(trigger_.wait_edge(0), got); !st) {
+            return st;
+        }
+    }
+    for (int v = 0; v < 2; ++v) {
+        Camera& cam = rig_.camera(v);
+        const auto side = v == 0 ? core::Side::left : core::Side::right;
+        for (auto f = cam.wait_frame(0); f.ok(); f = cam.wait_frame(0)) {
+            const auto seq = f->sequence();
+            const auto ts = f->timestamp_ns();
+            pairer_.add_frame(side, seq, ts, std::move(*f));
+        }
+    }
+    return {};
+}
+
+}  // namespace skincap::hal

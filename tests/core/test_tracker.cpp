@@ -1,0 +1,137 @@
+// Tracking and reconstruction on rendered scenes, scored against the simulator's ground truth.
+#include "skincap/core/tracker.hpp"
+
+#include <cstdio>
+#include <filesystem>
+
+#include <gtest/gtest.h>
+
+#include "skincap/core/rest_model.hpp"
+#include "skincap/core/scene.hpp"
+#include "skincap/core/scoring.hpp"
+
+namespace skincap::core {
+namespace {
+
+struct TrackRun {
+    ScoreSummary score;
+    size_t rest_vertices = 0, final_vertices = 0;
+    double mu = 0, sigma = 0;
+};
+
+TrackRun track_scenario(Scenario scenario, int frames) {
+    SceneConfig cfg;
+    cfg.scenario = scenario;
+    cfg.seed = 3;
+    auto scene = SuitScene::create(cfg);
+    EXPECT_TRUE(scene.ok());
+    cv::Mat left, right;
+    scene->render(0, 0, 0, left);
+    scene->render(1, 0, 0, right);
+    auto rest = rest_model_from_images(left, right, scene->calibration(), scene->fabric().square_mm,
+                                       {}, {});
+    EXPECT_TRUE(rest.ok()) << (rest.ok() ? "" : rest.error().message);
+    TrackRun run;
+    if (!rest.ok())
+        return run;
+    run.rest_vertices = rest->topology->vertex_count();
+    run.mu = rest->mu_mm;
+    run.sigma = rest->sigma_mm;
+    auto tracker = Tracker::create(*rest, scene->calibration(), {});
+    EXPECT_TRUE(tracker.ok());
+    Scorer scorer;
+    MeshFrame mesh;
+    for (int f = 0; f < frames; ++f) {
+        const int64_t t = int64_t(f) * 1'000'000'000LL / 60;
+        if (f > 0) {
+            scene->render(0, t, uint64_t(f), left);
+            scene->render(1, t, uint64_t(f), right);
+        }
+        EXPECT_TRUE((*tracker)->track(left, right, uint64_t(f), t, mesh).ok());
+        const auto gt = scene->ground_truth(t);
+        if (f == 0)
+            EXPECT_TRUE(scorer.begin(mesh, gt).ok());
+        else
+            scorer.add(mesh, gt);
+        // Every vertex known to the lattice is in every later frame.
+        EXPECT_EQ(mesh.pos_mm.size(), mesh.topology->vertex_count());
+    }
+    run.score = scorer.summary();
+    run.final_vertices = mesh.pos_mm.size();
+    const auto& s0 = run.score.state[0];
+    std::printf(
+        "%-8s rest %zu vertices (mu %.3f sigma %.3f mm), %zu at the end: state-0 RMSE %.4f mm, max "
+        "%.3f mm, coverage %.4f, identity errors %llu\n",
+        scenario_name(scenario), run.rest_vertices, run.mu, run.sigma, run.final_vertices,
+        s0.rmse_mm, s0.max_mm, run.score.coverage(), (unsigned long long)run.score.identity_errors);
+    return run;
+}
+
+// The measured figures (README of the note) are from 240 frames; 90 keep the test short. Bounds
+// are the where met, else just below what this code measures, so a regression fails.
+TEST(Tracker, RestIsTrackedExactly) {
+    const TrackRun r = track_scenario(Scenario::rest, 60);
+    EXPECT_LE(r.score.state[0].rmse_mm, 0.3);
+    EXPECT_LE(r.score.state[0].max_mm, 5.0);
+    EXPECT_GE(r.score.coverage(), 0.98);
+    EXPECT_EQ(r.score.identity_errors, 0u);
+    EXPECT_NEAR(r.mu, 20.0, 0.2);  // the fabric's true square
+}
+
+TEST(Tracker, BulgeFastAndFlexion) {
+    for (Scenario s : {Scenario::bulge, Scenario::fast, Scenario::flexion}) {
+        const TrackRun r = track_scenario(s, 90);
+        EXPECT_LE(r.score.state[0].rmse_mm, 0.3) << scenario_name(s);
+        EXPECT_LE(r.score.state[0].max_mm, 5.0) << scenario_name(s);
+        EXPECT_GE(r.score.coverage(), 0.92) << scenario_name(s);
+        EXPECT_EQ(r.score.identity_errors, 0u) << scenario_name(s);
+    }
+}
+
+TEST(Tracker, ResumesFromASavedRestModel) {
+    SceneConfig cfg;
+    auto scene = SuitScene::create(cfg);
+    ASSERT_TRUE(scene.ok());
+    cv::Mat left, right;
+    scene->render(0, 0, 0, left);
+    scene->render(1, 0, 0, right);
+    auto rest = rest_model_from_images(left, right, scene->calibration(), 20, {}, {});
+    ASSERT_TRUE(rest.ok());
+    const auto file = std::filesystem::temp_directory_path() / "skincap-tracker-rest.yml";
+    ASSERT_TRUE(rest->save(file).ok());
+    auto loaded = RestModel::load(file);
+    std::filesystem::remove(file);
+    ASSERT_TRUE(loaded.ok());
+    auto a = Tracker::create(*rest, scene->calibration(), {});
+    auto b = Tracker::create(*loaded, scene->calibration(), {});
+    MeshFrame fa, fb;
+    ASSERT_TRUE((*a)->track(left, right, 0, 0, fa).ok());
+    ASSERT_TRUE((*b)->track(left, right, 0, 0, fb).ok());
+    EXPECT_EQ(fa.pos_mm, fb.pos_mm);
+    EXPECT_EQ(fa.state, fb.state);
+}
+
+TEST(Tracker, RejectsBadInput) {
+    SceneConfig cfg;
+    auto scene = SuitScene::create(cfg);
+    ASSERT_TRUE(scene.ok());
+    cv::Mat left, right;
+    scene->render(0, 0, 0, left);
+    scene->render(1, 0, 0, right);
+    auto rest = rest_model_from_images(left, right, scene->calibration(), 20, {}, {});
+    ASSERT_TRUE(rest.ok());
+    auto t = Tracker::create(*rest, scene->calibration(), {});
+    MeshFrame f;
+    const cv::Mat small(100, 100, CV_8UC1, cv::Scalar(128));
+    auto s = (*t)->track(small, right, 5, 0, f);
+    ASSERT_FALSE(s.ok());
+    EXPECT_NE(s.error().message.find("frame 5"), std::string::npos);
+    // A blank rest pose has no fabric.
+    const cv::Mat blank(left.size(), CV_8UC1, cv::Scalar(128));
+    auto none = rest_model_from_images(blank, blank, scene->calibration(), 20, {}, {});
+    ASSERT_FALSE(none.ok());
+    EXPECT_NE(none.error().message.find("no fabric"), std::string::npos) << none.error().message;
+}
+
+}  // namespace
+}  // namespace skincap::core

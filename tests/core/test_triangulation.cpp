@@ -1,0 +1,99 @@
+#include "skincap/core/triangulation.hpp"
+
+#include <random>
+
+#include <gtest/gtest.h>
+#include <opencv2/calib3d.hpp>
+
+namespace skincap::core {
+namespace {
+
+StereoCalibration test_rig() {
+    StereoCalibration c;
+    c.image_size = {1456, 1088};
+    c.M1 = cv::Matx33d(2400, 0, 728, 0, 2400, 544, 0, 0, 1);
+    c.M2 = cv::Matx33d(2410, 0, 720, 0, 2405, 550, 0, 0, 1);
+    c.D1 = (cv::Mat_<double>(1, 5) << -0.08, 0.05, 0.0005, -0.0003, 0.0);
+    c.D2 = (cv::Mat_<double>(1, 5) << -0.07, 0.04, -0.0004, 0.0002, 0.0);
+    cv::Mat R;
+    cv::Rodrigues(cv::Vec3d(0.01, -0.15, 0.005), R);
+    c.R = cv::Matx33d(R);
+    c.T_mm = cv::Vec3d(-150, 2, 10);
+    return c;
+}
+
+cv::Point2d project(const StereoCalibration& c, int view, const cv::Point3d& X) {
+    cv::Vec3d rvec;
+    cv::Rodrigues(cv::Mat(c.rotation(view)), rvec);
+    std::vector<cv::Point2d> out;
+    cv::projectPoints(std::vector<cv::Point3d>{X}, rvec, cv::Vec3d(c.translation_mm(view)),
+                      cv::Mat(c.intrinsics(view)), c.distortion(view), out);
+    return out[0];
+}
+
+TEST(Triangulation, RecoversPointsFromTwoDistortedViews) {
+    const StereoCalibration c = test_rig();
+    const NormalizedView views[2] = {normalized_view(c, 0), normalized_view(c, 1)};
+    std::mt19937_64 rng(7);
+    std::uniform_real_distribution<double> xy(-150, 150), z(850, 1150);
+    double worst_mm = 0;
+    for (int i = 0; i < 500; ++i) {
+        const cv::Point3d X(xy(rng), xy(rng), z(rng));
+        std::vector<cv::Point2d> l{project(c, 0, X)}, r{project(c, 1, X)};
+        normalize_points(c, 0, l);
+        normalize_points(c, 1, r);
+        const cv::Point2d pts[2] = {l[0], r[0]};
+        cv::Point3d got;
+        ASSERT_TRUE(triangulate_dlt(views, pts, 2, got));
+        worst_mm = std::max(worst_mm, cv::norm(got - X));
+    }
+    // Exact data: only undistortion's iterative solve and rounding remain.
+    EXPECT_LT(worst_mm, 1e-3);
+}
+
+TEST(Triangulation, UsesAllNViews) {
+    // A third view; one view's point perturbed: three views average the error down.
+    StereoCalibration c = test_rig();
+    NormalizedView views[3] = {normalized_view(c, 0), normalized_view(c, 1), normalized_view(c, 1)};
+    views[2].P(0, 3) = 150;  // a camera 150 mm to the right of the left one, no rotation
+    views[2].P(1, 3) = 0;
+    views[2].P(2, 3) = 0;
+    for (int r = 0; r < 3; ++r)
+        for (int k = 0; k < 3; ++k)
+            views[2].P(r, k) = r == k ? 1 : 0;
+    const cv::Point3d X(20, -30, 1000);
+    auto nproj = [&](const cv::Matx34d& P) {
+        const cv::Vec4d h(X.x, X.y, X.z, 1);
+        const cv::Vec3d y = P * h;
+        return cv::Point2d(y[0] / y[2], y[1] / y[2]);
+    };
+    cv::Point2d pts[3] = {nproj(views[0].P), nproj(views[1].P), nproj(views[2].P)};
+    cv::Point3d got;
+    ASSERT_TRUE(triangulate_dlt(views, pts, 3, got));
+    EXPECT_LT(cv::norm(got - X), 1e-6);
+    const double shift = 0.5 / 2400;  // half a pixel in view 0
+    pts[0].x += shift;
+    cv::Point3d two, three;
+    ASSERT_TRUE(triangulate_dlt(views, pts, 2, two));
+    ASSERT_TRUE(triangulate_dlt(views, pts, 3, three));
+    EXPECT_LT(cv::norm(three - X), cv::norm(two - X));
+}
+
+TEST(Triangulation, RejectsDegenerateInput) {
+    const StereoCalibration c = test_rig();
+    const NormalizedView views[2] = {normalized_view(c, 0), normalized_view(c, 0)};
+    const cv::Point2d pts[2] = {{0.01, 0.02}, {0.01, 0.02}};
+    cv::Point3d got;
+    EXPECT_FALSE(triangulate_dlt(views, pts, 1, got));  // one view
+    EXPECT_FALSE(triangulate_dlt(views, pts, 2, got));  // the same camera twice: no baseline
+    // Behind the cameras: rays that meet at negative depth.
+    const NormalizedView lr[2] = {normalized_view(c, 0), normalized_view(c, 1)};
+    const cv::Point3d X(0, 0, -1000);
+    const cv::Vec3d a = lr[0].P * cv::Vec4d(X.x, X.y, X.z, 1),
+                    b = lr[1].P * cv::Vec4d(X.x, X.y, X.z, 1);
+    const cv::Point2d back[2] = {{a[0] / a[2], a[1] / a[2]}, {b[0] / b[2], b[1] / b[2]}};
+    EXPECT_FALSE(triangulate_dlt(lr, back, 2, got));
+}
+
+}  // namespace
+}  // namespace skincap::core

@@ -1,0 +1,2 @@
+%YAML:1.0
+square_mm: -3

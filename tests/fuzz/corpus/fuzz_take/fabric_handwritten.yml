@@ -1,0 +1,2 @@
+square_mm: 20
+name: "sleeve"

@@ -1,0 +1,4 @@
+%YAML:1.0
+---
+# skincap take (docs/take-format.md)
+skincap_take_version: 1

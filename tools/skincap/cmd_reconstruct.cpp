@@ -1,0 +1,211 @@
+// `skincap reconstruct`: a take in, one PLY mesh frame per stereo frame out, through the same core
+// code the box runs. Frame 0 is the rest pose (or --rest-model loads a saved one).
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <stdexcept>
+#include <string>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "commands.hpp"
+#include "progress.hpp"
+#include "skincap/core/overlay.hpp"
+#include "skincap/core/ply.hpp"
+#include "skincap/core/rest_model.hpp"
+#include "skincap/core/take.hpp"
+#include "skincap/core/tracker.hpp"
+
+namespace skincap::tools {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Args {
+    std::string take, out, overlay, rest_model;
+    double validity_c = 2.5;
+    long long frames = -1;
+    bool force = false;
+};
+
+struct SteadyClock final : core::StageClock {
+    int64_t now_ns() override {
+        return std::chrono::duration_cast<std::chrono::nanoseconds>(
+                   std::chrono::steady_clock::now().time_since_epoch())
+            .count();
+    }
+};
+
+std::string frame_name(const char* prefix, uint64_t i, const char* ext) {
+    char b[64];
+    std::snprintf(b, sizeof b, "%s%06llu%s", prefix, (unsigned long long)i, ext);
+    return b;
+}
+
+// A folder that is written whole or not at all: work goes to DIR.partial, renamed at the end.
+fs::path start_output(const fs::path& dir, bool force, const char* option) {
+    if (fs::exists(dir)) {
+        if (!force)
+            throw std::runtime_error(std::string(option) + " " + dir.string() +
+                                     " exists (use --force)");
+        fs::remove_all(dir);
+    }
+    fs::path partial = dir;
+    partial += ".partial";
+    fs::remove_all(partial);
+    fs::create_directories(partial);
+    return partial;
+}
+
+int run(const Args& a) {
+    auto reader = core::TakeReader::open(a.take);
+    if (!reader)
+        throw std::runtime_error(reader.error().message);
+    const core::TakeReader& take = **reader;
+    const auto& calib = take.calibration();
+    const size_t n =
+        a.frames >= 0 ? std::min<size_t>(size_t(a.frames), take.frame_count()) : take.frame_count();
+    if (n == 0)
+        throw std::runtime_error(a.take + ": the take has no frames");
+
+    const fs::path out = start_output(a.out, a.force, "--out");
+    fs::path overlay;
+    if (!a.overlay.empty())
+        overlay = start_output(a.overlay, a.force, "--overlay");
+
+    // The rest model: from frame 0, or loaded (a box that restarts resumes without a new rest
+    // pose).
+    auto f0 = take.read_frame(0);
+    if (!f0)
+        throw std::runtime_error(f0.error().message);
+    core::RestModel rest;
+    core::RestDiagnostics diag;
+    if (!a.rest_model.empty()) {
+        auto r = core::RestModel::load(a.rest_model);
+        if (!r)
+            throw std::runtime_error(r.error().message);
+        rest = std::move(*r);
+    } else {
+        auto r = core::rest_model_from_images(f0->left, f0->right, calib, take.fabric().square_mm,
+                                              {}, {}, &diag);
+        if (!r)
+            throw std::runtime_error("rest pose (frame 0): " + r.error().message);
+        rest = std::move(*r);
+        std::fprintf(stderr,
+                     "rest pose: %zu/%zu corners detected, %zu/%zu in the lattices, %zu vertices; "
+                     "mu %.2f mm, sigma %.2f mm (fabric %.2f mm squares)\n",
+                     diag.corners[0], diag.corners[1], diag.lattice[0], diag.lattice[1],
+                     rest.topology->vertex_count(), rest.mu_mm, rest.sigma_mm, rest.square_mm);
+    }
+    if (auto s = rest.save(out / "rest_model.yml"); !s)
+        throw std::runtime_error(s.error().message);
+
+    core::TrackerParams tp;
+    tp.validity_c = a.validity_c;
+    auto tracker = core::Tracker::create(rest, calib, tp);
+    if (!tracker)
+        throw std::runtime_error(tracker.error().message);
+
+    std::ofstream report(out / "report.csv");
+    report << "frame,vertices,state0,state1,state2,state3,edge_mean_mm,edge_sigma_mm";
+    for (int s = 0; s < core::kTrackStages; ++s)
+        report << "," << core::track_stage_name(core::TrackStage(s)) << "_ns";
+    report << "\n";
+
+    SteadyClock clock;
+    Progress progress("reconstruct", n);
+    std::array<int64_t, core::kTrackStages> stage{}, stage_sum{};
+    std::array<uint64_t, core::kVertexStateCount> state_sum{};
+    core::MeshFrame mesh;
+    cv::Mat bgr;
+    for (size_t i = 0; i < n; ++i) {
+        auto fr = i == 0 ? std::move(f0) : take.read_frame(i);
+        if (!fr)
+            throw std::runtime_error("frame " + std::to_string(i) + ": " + fr.error().message);
+        const core::FrameMeta& meta = take.meta(i);
+        const int64_t capture_ns =
+            meta.left_ts_ns + int64_t(meta.exposure_us) * 500;  // mid-exposure
+        if (auto s = (*tracker)->track(fr->left, fr->right, i, capture_ns, mesh, &clock, &stage);
+            !s)
+            throw std::runtime_error("frame " + std::to_string(i) + ": " + s.error().message);
+        if (auto s = core::write_ply(out / frame_name("frame_", i, ".ply"), mesh); !s)
+            throw std::runtime_error(s.error().message);
+        const auto& r = mesh.report;
+        report << i << "," << mesh.pos_mm.size();
+        for (uint32_t c : r.state_counts)
+            report << "," << c;
+        report << "," << r.edge_mean_mm << "," << r.edge_sigma_mm;
+        for (int64_t t : stage)
+            report << "," << t;
+        report << "\n";
+        for (int s = 0; s < core::kTrackStages; ++s)
+            stage_sum[size_t(s)] += stage[size_t(s)];
+        for (int s = 0; s < core::kVertexStateCount; ++s)
+            state_sum[size_t(s)] += r.state_counts[size_t(s)];
+        if (!overlay.empty()) {
+            const cv::Mat* img[2] = {&fr->left, &fr->right};
+            for (int v = 0; v < 2; ++v) {
+                core::draw_overlay(*img[v], *mesh.topology, (*tracker)->image_points(v),
+                                   (*tracker)->found(v), mesh.state, i == 0, bgr);
+                const fs::path file = overlay / frame_name(v == 0 ? "left_" : "right_", i, ".png");
+                if (!cv::imwrite(file.string(), bgr))
+                    throw std::runtime_error(file.string() + ": cannot write");
+            }
+        }
+        progress.update(i + 1, std::to_string(r.state_counts[0]) + "/" +
+                                   std::to_string(mesh.pos_mm.size()) + " in state 0");
+    }
+    progress.finish();
+    report.close();
+    if (!report)
+        throw std::runtime_error((out / "report.csv").string() + ": write failed");
+    fs::rename(out, a.out);
+    if (!overlay.empty())
+        fs::rename(overlay, a.overlay);
+
+    const double frames = double(n);
+    std::printf("reconstructed %zu frames of %s in %.1f s\n", n, a.take.c_str(),
+                progress.seconds());
+    std::printf(
+        "vertices: %zu at the end (%zu at rest); mean per frame: state0 %.1f, state1 %.1f, "
+        "state2 %.1f, state3 %.1f\n",
+        mesh.pos_mm.size(), rest.topology->vertex_count(), double(state_sum[0]) / frames,
+        double(state_sum[1]) / frames, double(state_sum[2]) / frames,
+        double(state_sum[3]) / frames);
+    std::printf(
+        "rest statistics: mu %.3f mm, sigma %.3f mm (criterion uses sigma %.3f mm, c %.2f)\n",
+        rest.mu_mm, rest.sigma_mm, (*tracker)->sigma_mm(), a.validity_c);
+    std::printf("ms per frame:");
+    for (int s = 0; s < core::kTrackStages; ++s)
+        std::printf(" %s %.3f", core::track_stage_name(core::TrackStage(s)),
+                    double(stage_sum[size_t(s)]) / frames / 1e6);
+    std::printf("\nmesh frames: %s\n", fs::absolute(a.out).string().c_str());
+    if (!a.overlay.empty())
+        std::printf("overlays: %s\n", fs::absolute(a.overlay).string().c_str());
+    return 0;
+}
+
+}  // namespace
+
+Command register_reconstruct(CLI::App& app) {
+    auto args = std::make_shared<Args>();
+    CLI::App* sub =
+        app.add_subcommand("reconstruct", "Track and reconstruct a take into PLY mesh frames");
+    sub->add_option("--take", args->take, "Take folder (docs/take-format.md)")->required();
+    sub->add_option("--out", args->out,
+                    "Output folder for frame_NNNNNN.ply, report.csv, rest_model.yml")
+        ->required();
+    sub->add_option("--overlay", args->overlay,
+                    "Also write each view with the tracked corners drawn");
+    sub->add_option("--rest-model", args->rest_model,
+                    "Use this saved rest model instead of frame 0");
+    sub->add_option("--validity-c", args->validity_c, "Validity criterion's c (paper eq. 1)")
+        ->check(CLI::PositiveNumber);
+    sub->add_option("--frames", args->frames, "Only the first N frames")
+        ->check(CLI::NonNegativeNumber);
+    sub->add_flag("--force", args->force, "Replace existing output folders");
+    return {sub, [args] { return run(*args); }};
+}
+
+}  // namespace skincap::tools

@@ -1,0 +1,106 @@
+// `skincap score`: accuracy of a reconstruction (PLY frames) against a simulated take's ground
+// truth: per state RMSE and maximum error, coverage, identity errors.
+#include <cstdio>
+#include <filesystem>
+#include <stdexcept>
+#include <string>
+
+#include "commands.hpp"
+#include "progress.hpp"
+#include "skincap/core/ply.hpp"
+#include "skincap/core/scoring.hpp"
+#include "skincap/core/take.hpp"
+
+namespace skincap::tools {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Args {
+    std::string take, recon;
+    double max_rmse_mm = -1, min_coverage = -1;
+};
+
+int run(const Args& a) {
+    auto reader = core::TakeReader::open(a.take);
+    if (!reader)
+        throw std::runtime_error(reader.error().message);
+    const core::TakeReader& take = **reader;
+    if (!take.has_ground_truth())
+        throw std::runtime_error(a.take + ": the take has no gt/ folder to score against");
+    core::Scorer scorer;
+    Progress progress("score", take.frame_count());
+    size_t i = 0;
+    for (; i < take.frame_count(); ++i) {
+        char name[64];
+        std::snprintf(name, sizeof name, "frame_%06zu.ply", i);
+        const fs::path file = fs::path(a.recon) / name;
+        if (!fs::exists(file))
+            break;  // a reconstruction of the first N frames scores those
+        auto mesh = core::read_ply(file);
+        if (!mesh)
+            throw std::runtime_error(mesh.error().message);
+        auto gt = take.read_ground_truth(i);
+        if (!gt)
+            throw std::runtime_error(gt.error().message);
+        if (i == 0) {
+            if (auto s = scorer.begin(*mesh, *gt); !s)
+                throw std::runtime_error(s.error().message);
+        } else {
+            scorer.add(*mesh, *gt);
+        }
+        progress.update(i + 1);
+    }
+    progress.finish();
+    if (i == 0)
+        throw std::runtime_error(a.recon + ": no frame_000000.ply");
+    const core::ScoreSummary& s = scorer.summary();
+    std::printf("scored %llu frames of %s\n", (unsigned long long)s.frames, a.recon.c_str());
+    std::printf("%-14s %12s %10s %10s %10s\n", "state", "vertex-frames", "RMSE mm", "mean mm",
+                "max mm");
+    const char* names[] = {"0 two views", "1 one view", "2 interpolated", "3 lost"};
+    for (int k = 0; k < core::kVertexStateCount; ++k) {
+        const auto& st = s.state[size_t(k)];
+        std::printf("%-14s %12llu %10.4f %10.4f %10.4f\n", names[k], (unsigned long long)st.count,
+                    st.rmse_mm, st.mean_mm, st.max_mm);
+    }
+    std::printf(
+        "coverage: %.4f (%llu of %llu corner-frames visible in both views and known to the model "
+        "in state 0)\n",
+        s.coverage(), (unsigned long long)s.visible_known_state0,
+        (unsigned long long)s.visible_known);
+    std::printf("identity errors: %llu vertex-frames, %llu vertices; unmapped vertices: %llu\n",
+                (unsigned long long)s.identity_errors, (unsigned long long)s.identity_vertices,
+                (unsigned long long)s.unmapped_vertices);
+    int rc = 0;
+    if (a.max_rmse_mm >= 0 && s.state[0].rmse_mm > a.max_rmse_mm) {
+        std::fprintf(stderr, "skincap score: state-0 RMSE %.4f mm above --max-rmse %.4f\n",
+                     s.state[0].rmse_mm, a.max_rmse_mm);
+        rc = 3;
+    }
+    if (a.min_coverage >= 0 && s.coverage() < a.min_coverage) {
+        std::fprintf(stderr, "skincap score: coverage %.4f below --min-coverage %.4f\n",
+                     s.coverage(), a.min_coverage);
+        rc = 3;
+    }
+    return rc;
+}
+
+}  // namespace
+
+Command register_score(CLI::App& app) {
+    auto args = std::make_shared<Args>();
+    CLI::App* sub = app.add_subcommand(
+        "score", "Score a reconstruction against a simulated take's ground truth");
+    sub->add_option("--take", args->take, "Take folder with gt/")->required();
+    sub->add_option("--recon", args->recon,
+                    "Folder of frame_NNNNNN.ply (skincap reconstruct or recv)")
+        ->required();
+    sub->add_option("--max-rmse", args->max_rmse_mm,
+                    "Exit 3 if the state-0 RMSE exceeds this [mm]");
+    sub->add_option("--min-coverage", args->min_coverage,
+                    "Exit 3 if coverage is below this fraction");
+    return {sub, [args] { return run(*args); }};
+}
+
+}  // namespace skincap::tools

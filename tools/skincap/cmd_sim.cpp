@@ -1,0 +1,299 @@
+// `skincap sim`: writes a simulated take. The suit scene (core::SuitScene) is seen by the sim rig
+// (hal::sim: trigger -> two cameras), frames are paired by hal::PairedCapture exactly as on the
+// box, and every pair goes to core::TakeWriter with its metadata and the scene's ground truth at
+// mid-exposure. Timestamps in the take count from the first trigger slot (scene time).
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "commands.hpp"
+#include "progress.hpp"
+#include "skincap/core/scene.hpp"
+#include "skincap/core/take.hpp"
+#include "skincap/hal/clock.hpp"
+#include "skincap/hal/paired_capture.hpp"
+#include "skincap/hal/sim/scene_source.hpp"
+#include "skincap/hal/sim/sim_clock.hpp"
+#include "skincap/hal/sim/sim_rig.hpp"
+
+namespace skincap::tools {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct SimArgs {
+    std::string scenario;
+    int64_t frames = 0;
+    uint64_t seed = 1;
+    std::string out;
+    double fps = 60.0;
+    double square_mm = 20.0;
+    uint32_t exposure_us = 4000;
+    bool realtime = false;
+    // Faults, for developers of the pairing and the tools downstream.
+    uint32_t drop_every = 0;
+    double drop_prob = 0.0;
+    uint32_t stall_left = 0;
+    uint32_t late_every = 0;
+    double jitter_us = 0.0;
+    double miss_prob = 0.0;
+};
+
+constexpr int64_t kLatencyNs = 150'000;  // trigger edge -> sensor timestamp, as measured on IMX296
+
+std::vector<uint64_t> every(uint32_t n, uint64_t offset, uint64_t total) {
+    std::vector<uint64_t> out;
+    for (uint64_t k = offset; n > 0 && k < total; k += n) {
+        out.push_back(k);
+    }
+    return out;
+}
+
+hal::sim::SimRigConfig rig_config(const SimArgs& a, const core::SuitScene& scene) {
+    hal::sim::SimRigConfig c;
+    c.mode.size_px = scene.config().image_size;
+    c.mode.exposure_us = a.exposure_us;
+    c.mode.buffer_count = 8;
+    c.train = hal::PulseTrain{a.fps, a.exposure_us, static_cast<uint64_t>(a.frames)};
+    c.trigger.faults.seed = a.seed;
+    c.trigger.faults.jitter_ns = static_cast<int64_t>(a.jitter_us * 1000.0);
+    c.trigger.faults.miss_probability = a.miss_prob;
+    const auto total = static_cast<uint64_t>(a.frames);
+    for (int v = 0; v < 2; ++v) {
+        auto& cam = v == 0 ? c.left : c.right;
+        cam.latency_ns = kLatencyNs;
+        cam.timestamp_jitter_ns = 20'000;
+        cam.faults.seed = a.seed * 2 + static_cast<uint64_t>(v) + 1;
+        cam.faults.drop_probability = a.drop_prob;
+        // Each camera drops every n-th frame, the right half a cycle later, so both sides show.
+        if (a.drop_every > 0) {
+            cam.faults.drop_triggers =
+                every(a.drop_every, a.drop_every - 1 + (v == 0 ? 0 : a.drop_every / 2), total);
+        }
+    }
+    if (a.stall_left > 0) {
+        c.left.faults.stall_at_trigger = total / 3;
+        c.left.faults.stall_triggers = a.stall_left;
+    }
+    if (a.late_every > 0) {
+        c.right.faults.late_triggers = every(a.late_every, a.late_every - 1, total);
+        c.right.faults.late_delay_ns = static_cast<int64_t>(1.5e9 / a.fps);
+    }
+    return c;
+}
+
+core::PairingConfig pairing_config(double fps) {
+    core::PairingConfig p;
+    p.expected_latency_ns = kLatencyNs;
+    // Wide enough for trigger and timestamp jitter, well below half a period.
+    p.tolerance_ns = std::min<int64_t>(2'000'000, static_cast<int64_t>(0.2e9 / fps));
+    p.max_pending_edges = 16;
+    p.max_pending_frames = 8;
+    p.max_ready_pairs = 8;
+    return p;
+}
+
+void check(const Status& st, const std::string& what) {
+    if (!st) {
+        throw std::runtime_error(what + ": " + st.error().message);
+    }
+}
+
+int run_sim(const SimArgs& a) {
+    const auto scenario = core::scenario_from_name(a.scenario);
+    if (!scenario) {  // the option's check already refused it; kept for direct callers
+        throw std::runtime_error("--scenario: unknown scenario '" + a.scenario + "'");
+    }
+    if (a.jitter_us * 2e3 >= 1e9 / a.fps) {
+        throw std::runtime_error("--jitter-us must be below half the trigger period");
+    }
+    core::SceneConfig sc;
+    sc.scenario = *scenario;
+    sc.seed = a.seed;
+    sc.square_mm = a.square_mm;
+    auto scene = core::SuitScene::create(sc);
+    if (!scene) {
+        throw std::runtime_error("scene: " + scene.error().message);
+    }
+    auto writer = core::TakeWriter::create(a.out, scene->calibration(), scene->fabric());
+    if (!writer) {
+        throw std::runtime_error(writer.error().message);
+    }
+
+    hal::SystemClock wall;
+    hal::sim::SimClock virtual_time(0);
+    hal::Clock& clock = a.realtime ? static_cast<hal::Clock&>(wall) : virtual_time;
+    hal::sim::SuitSceneSource source(*scene);
+    auto rig = hal::sim::SimRig::create(rig_config(a, *scene), source, clock);
+    if (!rig) {
+        throw std::runtime_error("sim rig: " + rig.error().message);
+    }
+    auto capture =
+        hal::PairedCapture::create((*rig)->cameras(), (*rig)->trigger(), pairing_config(a.fps));
+    if (!capture) {
+        throw std::runtime_error("pairing: " + capture.error().message);
+    }
+    auto& sim = **rig;
+    auto& cap = **capture;
+
+    const auto total = static_cast<uint64_t>(a.frames);
+    Progress progress("sim: frames", total);
+    const bool tty = ::isatty(STDERR_FILENO) == 1;
+    auto last_draw = std::chrono::steady_clock::now();
+    const auto draw = [&](bool force) {
+        // A terminal line is redrawn at most 10 times a second; a log gets Progress's tenths.
+        const auto now = std::chrono::steady_clock::now();
+        if (force || !tty || now - last_draw > std::chrono::milliseconds(100)) {
+            last_draw = now;
+            const double s = progress.seconds();
+            const uint64_t pairs = (*writer)->frames_written();
+            char extra[64];
+            std::snprintf(extra, sizeof extra, "pairs %llu (%.1f/s)", (unsigned long long)pairs,
+                          s > 0 ? double(pairs) / s : 0.0);
+            progress.update(sim.trigger().slots(), extra);
+        }
+    };
+
+    if (a.realtime) {
+        // The renderer's first call sets itself up (hundreds of ms): not on the live clock.
+        cv::Mat warm;
+        scene->render(0, 0, 0, warm);
+    }
+    const int64_t epoch = [&] {
+        check(sim.start(a.realtime ? hal::sim::RunMode::live : hal::sim::RunMode::stepped),
+              "sim rig");
+        return sim.scene_epoch_ns();
+    }();
+    const auto write_ready = [&] {
+        while (auto p = cap.pop_pair()) {
+            core::FrameMeta m;
+            m.index = (*writer)->frames_written();
+            m.trigger_seq = p->trigger_seq;
+            m.trigger_ns = p->trigger_ns - epoch;
+            m.left_ts_ns = p->left.timestamp_ns() - epoch;
+            m.right_ts_ns = p->right.timestamp_ns() - epoch;
+            m.left_seq = p->left.sequence();
+            m.right_seq = p->right.sequence();
+            m.exposure_us = p->left.exposure_us();
+            // The truth of the instant the left image shows: mid-exposure.
+            const auto gt = scene->ground_truth(m.left_ts_ns + int64_t{m.exposure_us} * 500);
+            check((*writer)->write_frame(m, p->left.image(), p->right.image(), &gt), "take");
+        }  // the pair's buffers go back to the cameras here
+    };
+
+    if (a.realtime) {
+        // The trigger's thread drives pulses and renders; this thread pairs and writes.
+        while (sim.trigger().running()) {
+            check(cap.poll(50'000'000), "capture");
+            write_ready();
+            draw(false);
+        }
+        check(sim.trigger().stop_pulses(), "trigger");
+    } else {
+        for (uint64_t k = 0; k < total; ++k) {
+            check(sim.step(), "trigger");
+            check(cap.poll(0), "capture");
+            write_ready();
+            draw(false);
+        }
+    }
+    check(cap.poll(0), "capture");  // what the last pulse produced
+    cap.flush();
+    write_ready();
+    if (tty) {
+        draw(true);  // the final count on the redrawn line (a log already has its 100% line)
+    }
+    progress.finish();
+    const auto left = sim.camera(0).counters(), right = sim.camera(1).counters();
+    const auto trig = sim.trigger().counters();
+    const auto pc = cap.counters();
+    check(sim.stop(), "sim rig");
+    check((*writer)->finish(), "take");
+
+    std::printf(
+        "skincap sim: %s, %llu frames -> %llu pairs in %.1f s, wrote %s\n"
+        "  drops: left %llu, right %llu (no buffer %llu, stalled %llu), trigger missed %llu; "
+        "pairing: missing left %llu, right %llu, both %llu, late %llu, unmatched %llu\n",
+        a.scenario.c_str(), (unsigned long long)total, (unsigned long long)pc.pairs,
+        progress.seconds(), a.out.c_str(), (unsigned long long)left.dropped_other,
+        (unsigned long long)right.dropped_other,
+        (unsigned long long)(left.dropped_no_buffer + right.dropped_no_buffer),
+        (unsigned long long)(left.missed_triggers + right.missed_triggers),
+        (unsigned long long)trig.missed_slots, (unsigned long long)pc.dropped_missing_left,
+        (unsigned long long)pc.dropped_missing_right, (unsigned long long)pc.dropped_missing_both,
+        (unsigned long long)pc.late, (unsigned long long)pc.unmatched_frames);
+    return 0;
+}
+
+}  // namespace
+
+Command register_sim(CLI::App& app) {
+    auto args = std::make_shared<SimArgs>();
+    CLI::App* cmd = app.add_subcommand("sim", "Write a simulated take of the suit scene");
+    std::string names;
+    for (const auto& n : core::scenario_names()) {
+        names += (names.empty() ? "" : ", ") + n;
+    }
+    cmd->add_option("--scenario", args->scenario, "Scene motion: " + names)
+        ->required()
+        ->check(CLI::IsMember(core::scenario_names()));
+    cmd->add_option("--frames", args->frames, "Trigger pulses to simulate (pairs <= frames)")
+        ->required()
+        ->check(CLI::Range(int64_t{1}, int64_t{1'000'000'000}));
+    cmd->add_option("--seed", args->seed, "Seed of the scene and of every injected fault")
+        ->capture_default_str();
+    cmd->add_option("--out", args->out, "Take folder to create (must not exist)")
+        ->required()
+        ->check(CLI::Validator(
+            [](std::string& dir) -> std::string {
+                std::error_code ec;
+                for (const std::string& p : {dir, dir + ".partial"}) {
+                    if (fs::exists(fs::symlink_status(p, ec))) {
+                        return p + " already exists (a take is never overwritten)";
+                    }
+                }
+                return {};
+            },
+            "NEW_DIR"));
+    cmd->add_option("--fps", args->fps, "Trigger rate [Hz]")
+        ->capture_default_str()
+        ->check(CLI::Range(1.0, 1000.0));
+    cmd->add_option("--square-mm", args->square_mm, "Checker square at rest [mm]")
+        ->capture_default_str()
+        ->check(CLI::Range(0.1, 1000.0));
+    cmd->add_option("--exposure-us", args->exposure_us, "Trigger pulse width = exposure [us]")
+        ->capture_default_str()
+        ->check(CLI::Range(1u, 100'000u));
+    cmd->add_flag("--realtime", args->realtime,
+                  "Run the live rig on the wall clock at --fps (default: virtual time, as fast "
+                  "as possible and deterministic)");
+    auto* faults = "Faults";
+    cmd->add_option("--drop-every", args->drop_every,
+                    "Each camera loses every N-th frame (the right one offset by N/2)")
+        ->group(faults);
+    cmd->add_option("--drop-prob", args->drop_prob, "Each camera loses a frame with probability P")
+        ->check(CLI::Range(0.0, 1.0))
+        ->group(faults);
+    cmd->add_option("--stall-left", args->stall_left,
+                    "The left camera ignores N triggers, a third into the take")
+        ->group(faults);
+    cmd->add_option("--late-every", args->late_every,
+                    "The right camera delivers every N-th frame 1.5 periods late")
+        ->group(faults);
+    cmd->add_option("--jitter-us", args->jitter_us, "Trigger edge jitter, uniform +- [us]")
+        ->check(CLI::Range(0.0, 1e6))
+        ->group(faults);
+    cmd->add_option("--miss-prob", args->miss_prob, "The trigger skips a pulse with probability P")
+        ->check(CLI::Range(0.0, 1.0))
+        ->group(faults);
+    return Command{cmd, [args] { return run_sim(*args); }};
+}
+
+}  // namespace skincap::tools
