@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdlib>
+#include <cstring>
 #include <limits>
 #include <string>
 
@@ -173,7 +174,7 @@ void response_row(const uint8_t* row, const Ring& ring, int x0, int x1, int16_t*
 }
 
 // ---------------------------------------------------------------------------------------------
-// Ring checks at an integer candidate.
+// Ring checks around the refined point.
 struct RingInfo {
     int32_t contrast = 0;
     uint16_t axis[2] = {0, 0};
@@ -367,17 +368,26 @@ struct Local {
     int32_t gy[Lay::kPRows * Lay::kPW];
 };
 
+// c: the patch centre in an image row; room: pixels of that row left of c, right of c.
 template <class Lay>
-void build_local(const uint8_t* c, ptrdiff_t step, int radius, Local<Lay>& L) {
+void build_local(const uint8_t* c, ptrdiff_t step, int room_left, int room_right, int radius,
+                 Local<Lay>& L) {
     constexpr int kPW = Lay::kPW;
     constexpr int kRawW = Lay::kRawW;
     const int gr = radius + 1;
     const int jr = gr + 2;
     const int rr = jr + 2;
-    uint8_t raw[Lay::kRawRows * kRawW] = {};
-    for (int y = -rr; y <= rr; ++y)
-        std::copy(c + y * step - rr, c + y * step + rr + 1,
-                  raw + (y + Lay::kRawC) * kRawW + Lay::kRawC - rr);
+    uint8_t raw[Lay::kRawRows * kRawW];
+    if (room_left >= Lay::kRawC && room_right >= kRawW - Lay::kRawC) {
+        // Whole fixed-width rows (a constant-size copy; the pixels past the patch are unused).
+        for (int y = -rr; y <= rr; ++y)
+            std::memcpy(raw + (y + Lay::kRawC) * kRawW, c + y * step - Lay::kRawC, kRawW);
+    } else {
+        std::fill(raw, raw + Lay::kRawRows * kRawW, uint8_t{0});
+        for (int y = -rr; y <= rr; ++y)
+            std::copy(c + y * step - rr, c + y * step + rr + 1,
+                      raw + (y + Lay::kRawC) * kRawW + Lay::kRawC - rr);
+    }
     // Horizontal pass: h column k is J column k (x = k - kPC), from raw columns k .. k + 4.
     uint16_t h[Lay::kRawRows * kPW];
     for (int r = Lay::kRawC - rr; r <= Lay::kRawC + rr; ++r) {
@@ -505,14 +515,17 @@ inline int round_half_up(double v) {
     return static_cast<int>(std::floor(v + 0.5));
 }
 
-// Refines the corner near the response peak (an image pointer); q is relative to it [px].
+// Refines the corner near the response peak (x, y); q is relative to the peak [px].
 template <class Lay>
-XCornerReject refine_symmetric(const uint8_t* peak, ptrdiff_t step, const PairTable& t,
+XCornerReject refine_symmetric(const cv::Mat& img, int x, int y, const PairTable& t,
                                const XCornerParams& p, double& qx, double& qy) {
+    const ptrdiff_t step = static_cast<ptrdiff_t>(img.step[0]);
+    const uint8_t* peak = img.ptr<uint8_t>(y) + x;
+    const int w = img.cols;
     Local<Lay> L;
     int ox = 0;  // patch centre relative to the peak [px]
     int oy = 0;
-    build_local(peak, step, p.refine_radius_px, L);
+    build_local(peak, step, x, w - 1 - x, p.refine_radius_px, L);
     int cx2 = 0;  // symmetry centre relative to the patch centre [half px]
     int cy2 = 0;
     int px2 = 1 << 20;  // the centre before the last one (a 2-cycle ends the iteration)
@@ -536,7 +549,7 @@ XCornerReject refine_symmetric(const uint8_t* peak, ptrdiff_t step, const PairTa
             const int sy = round_half_up(ly);
             ox += sx;
             oy += sy;
-            build_local(peak + oy * step + ox, step, p.refine_radius_px, L);
+            build_local(peak + oy * step + ox, step, x + ox, w - 1 - x - ox, p.refine_radius_px, L);
             nx2 -= 2 * sx;
             ny2 -= 2 * sy;
             px2 = 1 << 20;
@@ -619,10 +632,9 @@ XCornerReject verify_and_refine(const cv::Mat& img, int x, int y, int32_t respon
                                 XCorner& out) {
     double qx = 0.0;
     double qy = 0.0;
-    const uint8_t* c = img.ptr<uint8_t>(y) + x;
     const XCornerReject rr = p.refine_radius_px <= 4
-                                 ? refine_symmetric<SmallLayout>(c, ring.step, pairs, p, qx, qy)
-                                 : refine_symmetric<LargeLayout>(c, ring.step, pairs, p, qx, qy);
+                                 ? refine_symmetric<SmallLayout>(img, x, y, pairs, p, qx, qy)
+                                 : refine_symmetric<LargeLayout>(img, x, y, pairs, p, qx, qy);
     if (rr != XCornerReject::none)
         return rr;
     // The ring checks around the refined point: the response peak can sit a pixel or two off a

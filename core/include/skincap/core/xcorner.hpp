@@ -73,7 +73,7 @@ struct XCornerParams {
     int32_t max_inner_bend = 2367;
     int32_t max_outer_bend = 2003;
     int32_t max_inner_outer_bend = 2731;
-    int refine_radius_px = 3;              // symmetry window radius, 2..6 [px]
+    int refine_radius_px = 4;              // symmetry window radius, 2..6 [px]
     int32_t min_isotropy_permille = 60;    // 4 det/trace^2 of the gradient tensor (edges: 0)
     int32_t max_asymmetry_permille = 300;  // residual over energy of the symmetric fit
 };
