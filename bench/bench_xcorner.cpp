@@ -135,7 +135,7 @@ void BM_RefineXCorners(benchmark::State& state) {
     state.counters["predictions"] = static_cast<double>(sc.predicted.size());
     state.counters["found"] = found;
 }
-BENCHMARK(BM_RefineXCorners)->Arg(3)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_RefineXCorners)->Arg(2)->Arg(3)->Unit(benchmark::kMicrosecond);
 
 void BM_OpenCV_goodFeaturesToTrack(benchmark::State& state) {
     cv::setNumThreads(1);

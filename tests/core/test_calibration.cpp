@@ -4,6 +4,8 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "temp_dir.hpp"
+
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -21,25 +23,10 @@ namespace {
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 
-// A fresh directory under the system temp dir, removed at the end of the test. The random suffix
-// keeps concurrent runs (host and sanitizer trees) apart; it does not reach the test's logic.
-class TempDir {
+// A fresh directory per test, named after this suite.
+class TempDir : public skincap::test::TempDir {
   public:
-    TempDir() {
-        const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-        std::random_device rd;
-        path_ = fs::temp_directory_path() /
-                ("skincap_calib_" + std::string(info->name()) + "_" + std::to_string(rd()));
-        fs::create_directories(path_);
-    }
-    ~TempDir() {
-        std::error_code ec;
-        fs::remove_all(path_, ec);
-    }
-    const fs::path& path() const { return path_; }
-
-  private:
-    fs::path path_;
+    TempDir() : skincap::test::TempDir("skincap_calib") {}
 };
 
 StereoCalibration sample_calibration() {

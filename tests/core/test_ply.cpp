@@ -8,21 +8,16 @@
 
 #include <gtest/gtest.h>
 
+#include "temp_dir.hpp"
+
 namespace skincap::core {
 namespace {
 
 namespace fs = std::filesystem;
 
-struct TempDir {
-    fs::path path;
-    TempDir() {
-        path = fs::temp_directory_path() /
-               ("skincap-ply-" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) +
-                "-" + ::testing::UnitTest::GetInstance()->current_test_info()->name());
-        fs::remove_all(path);
-        fs::create_directories(path);
-    }
-    ~TempDir() { fs::remove_all(path); }
+struct TempDir : skincap::test::TempDir {
+    TempDir() : skincap::test::TempDir("skincap_ply"), path(skincap::test::TempDir::path()) {}
+    const fs::path path;
 };
 
 MeshFrame make_frame() {

@@ -88,47 +88,49 @@ TEST(Tracker, BulgeFastAndFlexion) {
     }
 }
 
-TEST(Tracker, ResumesFromASavedRestModel) {
-    SceneConfig cfg;
-    auto scene = SuitScene::create(cfg);
-    ASSERT_TRUE(scene.ok());
-    cv::Mat left, right;
-    scene->render(0, 0, 0, left);
-    scene->render(1, 0, 0, right);
-    auto rest = rest_model_from_images(left, right, scene->calibration(), 20, {}, {});
-    ASSERT_TRUE(rest.ok());
+// The rest pose of the default scene and its rest model.
+class TrackerAtRest : public ::testing::Test {
+  protected:
+    void SetUp() override {
+        auto scene = SuitScene::create(SceneConfig{});
+        ASSERT_TRUE(scene.ok());
+        calib_ = scene->calibration();
+        scene->render(0, 0, 0, left_);
+        scene->render(1, 0, 0, right_);
+        auto rest = rest_model_from_images(left_, right_, calib_, 20, {}, {});
+        ASSERT_TRUE(rest.ok());
+        rest_ = std::move(*rest);
+    }
+    StereoCalibration calib_;
+    cv::Mat left_, right_;
+    RestModel rest_;
+};
+
+TEST_F(TrackerAtRest, ResumesFromASavedRestModel) {
     const auto file = std::filesystem::temp_directory_path() / "skincap-tracker-rest.yml";
-    ASSERT_TRUE(rest->save(file).ok());
+    ASSERT_TRUE(rest_.save(file).ok());
     auto loaded = RestModel::load(file);
     std::filesystem::remove(file);
     ASSERT_TRUE(loaded.ok());
-    auto a = Tracker::create(*rest, scene->calibration(), {});
-    auto b = Tracker::create(*loaded, scene->calibration(), {});
+    auto a = Tracker::create(rest_, calib_, {});
+    auto b = Tracker::create(*loaded, calib_, {});
     MeshFrame fa, fb;
-    ASSERT_TRUE((*a)->track(left, right, 0, 0, fa).ok());
-    ASSERT_TRUE((*b)->track(left, right, 0, 0, fb).ok());
+    ASSERT_TRUE((*a)->track(left_, right_, 0, 0, fa).ok());
+    ASSERT_TRUE((*b)->track(left_, right_, 0, 0, fb).ok());
     EXPECT_EQ(fa.pos_mm, fb.pos_mm);
     EXPECT_EQ(fa.state, fb.state);
 }
 
-TEST(Tracker, RejectsBadInput) {
-    SceneConfig cfg;
-    auto scene = SuitScene::create(cfg);
-    ASSERT_TRUE(scene.ok());
-    cv::Mat left, right;
-    scene->render(0, 0, 0, left);
-    scene->render(1, 0, 0, right);
-    auto rest = rest_model_from_images(left, right, scene->calibration(), 20, {}, {});
-    ASSERT_TRUE(rest.ok());
-    auto t = Tracker::create(*rest, scene->calibration(), {});
+TEST_F(TrackerAtRest, RejectsBadInput) {
+    auto t = Tracker::create(rest_, calib_, {});
     MeshFrame f;
     const cv::Mat small(100, 100, CV_8UC1, cv::Scalar(128));
-    auto s = (*t)->track(small, right, 5, 0, f);
+    auto s = (*t)->track(small, right_, 5, 0, f);
     ASSERT_FALSE(s.ok());
     EXPECT_NE(s.error().message.find("frame 5"), std::string::npos);
     // A blank rest pose has no fabric.
-    const cv::Mat blank(left.size(), CV_8UC1, cv::Scalar(128));
-    auto none = rest_model_from_images(blank, blank, scene->calibration(), 20, {}, {});
+    const cv::Mat blank(left_.size(), CV_8UC1, cv::Scalar(128));
+    auto none = rest_model_from_images(blank, blank, calib_, 20, {}, {});
     ASSERT_FALSE(none.ok());
     EXPECT_NE(none.error().message.find("no fabric"), std::string::npos) << none.error().message;
 }
