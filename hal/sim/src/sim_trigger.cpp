@@ -34,11 +34,14 @@ SimTrigger::~SimTrigger() {
 }
 
 Status SimTrigger::set_train(const PulseTrain& train, int64_t first_slot_ns) {
-    if (running_) {
+    // A finite live train whose last slot has been issued ends by itself: its thread may still be
+    // on its way out when the caller has seen the last edge, so it is joined, not refused.
+    const bool finishing = running_ && train_.count != 0 && slot_ >= train_.count;
+    if (running_ && !finishing) {
         return make_error(Errc::unavailable, config_.id + ": pulses are running");
     }
     if (thread_.joinable()) {
-        thread_.join();  // a live train that ended by itself (count reached)
+        thread_.join();
     }
     if (!(train.rate_hz > 0) || !std::isfinite(train.rate_hz)) {
         return make_error(Errc::invalid_argument, config_.id + ": rate_hz must be > 0");
