@@ -35,6 +35,7 @@ struct Data {
 
 const Data& data() {
     static const std::unique_ptr<Data> d = [] {
+        cv::setNumThreads(1);  // one thread for both pipelines: the comparison is per core
         auto out = std::make_unique<Data>();
         SceneConfig cfg;
         cfg.scenario = Scenario::bulge;
