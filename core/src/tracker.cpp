@@ -101,7 +101,8 @@ struct Tracker::Impl {
     std::array<std::vector<cv::Point2f>, 2> pred;
     std::array<std::vector<XCornerFix>, 2> fixes;
     std::vector<cv::Point2f> retry_pred, lk_in, lk_out;
-    std::vector<size_t> retry_idx;
+    std::vector<size_t> retry_idx, lk_idx;
+    std::vector<uint8_t> queued;
     std::vector<XCornerFix> retry_fix;
     std::vector<uchar> lk_status;
     std::vector<float> lk_err, vx, vy;
@@ -297,8 +298,8 @@ void Tracker::Impl::retry_view(int v, const cv::Mat& img) {
         // pyramidal Lucas-Kanade (paper 5.2) carries them from the previous image.
         if (round == 0 && !prev_img[size_t(v)].empty()) {
             lk_in.clear();
-            std::vector<size_t> lk_idx;
-            std::vector<uint8_t> queued(n, 0);
+            lk_idx.clear();
+            queued.assign(n, 0);
             for (size_t i : retry_idx)
                 queued[i] = 1;
             for (size_t i = 0; i < n; ++i) {
@@ -605,8 +606,7 @@ void Tracker::Impl::extend(const cv::Mat* img[2]) {
                              prm.xcorner))
             return;
     }
-    std::vector<cv::Point2i> grid = T.grid_uv;
-    bool grew = false;
+    std::vector<cv::Point2i> grid;  // copied only when a corner joins
     for (size_t p = 0; p < props.size(); ++p) {
         const size_t from = props[p].from;
         cv::Point2d nmz[2];
@@ -655,13 +655,14 @@ void Tracker::Impl::extend(const cv::Mat* img[2]) {
             consistent = dist(X, X1[j]) >= 0.5 * mu;
         if (!consistent)
             continue;
+        if (grid.empty())
+            grid = T.grid_uv;
         grid.push_back(props[p].uv);
         known.insert(uv_key(props[p].uv));
         index_of[uv_key(props[p].uv)] = X1.size();
         add_vertex(props[p].uv, X, at, polarity, angle);
-        grew = true;
     }
-    if (grew)
+    if (!grid.empty())
         topo = std::make_shared<MeshTopology>(MeshTopology::from_grid(std::move(grid)));
 }
 
