@@ -7,8 +7,11 @@ target_compile_options(skincap_options INTERFACE
   -ffp-contract=off)
 
 if(SKINCAP_SANITIZE)
+  # GCC 12's -Wmaybe-uninitialized misfires inside libstdc++ (<regex>, <functional>) once the
+  # sanitizers' instrumentation changes inlining at -O1; the sanitizers themselves check the real thing.
   target_compile_options(skincap_options INTERFACE
-    -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+    -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
+    -Wno-maybe-uninitialized)
   target_link_options(skincap_options INTERFACE -fsanitize=address,undefined)
 endif()
 
