@@ -109,9 +109,8 @@ struct Tracker::Impl {
     std::array<std::vector<cv::Point2d>, 2> norm;
     std::vector<uint8_t> tri, valid;
 
-    void add_vertex(cv::Point2i uv, const cv::Point3d& X, const cv::Point2f p[2],
-                    const int8_t polarity[2], const uint16_t angle[2]) {
-        (void)uv;
+    void add_vertex(const cv::Point3d& X, const cv::Point2f p[2], const int8_t polarity[2],
+                    const uint16_t angle[2]) {
         X1.push_back(X);
         X2.push_back(X);
         has1.push_back(1);
@@ -156,15 +155,14 @@ struct Tracker::Impl {
     }
 
     void extend(const cv::Mat* img[2]);
-    void predict_view(int v, const cv::Mat& img, int& radius);
+    void predict_view(int v, int& radius);
     void retry_view(int v, const cv::Mat& img);
 };
 
 // Prediction per corner: its 2D constant velocity where it was found in the last two frames; the
 // view's median motion where only in the last one; else its 3D prediction projected (guidance for
 // corners that were hidden). The search window grows with the fastest motion.
-void Tracker::Impl::predict_view(int v, const cv::Mat& img, int& radius) {
-    (void)img;
+void Tracker::Impl::predict_view(int v, int& radius) {
     const size_t n = topo->vertex_count();
     auto& pr = pred[size_t(v)];
     const auto& p1 = px[size_t(v)];
@@ -373,7 +371,7 @@ Result<std::unique_ptr<Tracker>> Tracker::create(const RestModel& rest,
         const cv::Point2f p[2] = {rest.rest_px[0][i], rest.rest_px[1][i]};
         const int8_t pol[2] = {rest.polarity[0][i], rest.polarity[1][i]};
         const uint16_t angle[2] = {kNoAngle, kNoAngle};
-        m->add_vertex(rest.topology->grid_uv[i], cv::Point3d(rest.rest_pos_mm[i]), p, pol, angle);
+        m->add_vertex(cv::Point3d(rest.rest_pos_mm[i]), p, pol, angle);
     }
     return std::unique_ptr<Tracker>(new Tracker(std::move(m)));
 }
@@ -409,7 +407,7 @@ Status Tracker::track(const cv::Mat& left, const cv::Mat& right, uint64_t frame_
         m.Xp[i] = m.has2[i] ? m.X1[i] + (m.X1[i] - m.X2[i]) : m.X1[i];
     for (int v = 0; v < 2; ++v) {
         int radius = m.prm.min_search_radius_px;
-        m.predict_view(v, *img[v], radius);
+        m.predict_view(v, radius);
         if (auto s = refine_xcorners(*img[v], m.pred[size_t(v)], radius, m.fixes[size_t(v)],
                                      m.prm.xcorner);
             !s)
@@ -660,7 +658,7 @@ void Tracker::Impl::extend(const cv::Mat* img[2]) {
         grid.push_back(props[p].uv);
         known.insert(uv_key(props[p].uv));
         index_of[uv_key(props[p].uv)] = X1.size();
-        add_vertex(props[p].uv, X, at, polarity, angle);
+        add_vertex(X, at, polarity, angle);
     }
     if (!grid.empty())
         topo = std::make_shared<MeshTopology>(MeshTopology::from_grid(std::move(grid)));
