@@ -1,11 +1,12 @@
 // The per-frame core step (paper 5.2 to 6.2: predict, refine on the X-corners, triangulate,
 // validate) on both views of 1456x1088, next to a plain OpenCV pipeline on the same frames
 // (goodFeaturesToTrack once; per frame calcOpticalFlowPyrLK 21x21, 3 levels, cornerSubPix,
-// triangulatePoints). One thread. The fabric has 7 mm squares so that about 800 corners fill the
+// triangulatePoints). One thread. The fabric has 5.8 mm squares so that about 800 corners fill the
 // view.
 //   build/host/bench/bench_tracker
 //   valgrind --tool=callgrind --toggle-collect='skincap::core::Tracker::track*'
-//       build/host/bench/bench_tracker --benchmark_filter=CoreTrack --benchmark_min_time=0.01
+//       build/host/bench/bench_tracker --benchmark_filter='CoreTrack.*iterations'
+// (instructions per frame: the collected Ir divided by the 24 frames of the pass)
 #include <benchmark/benchmark.h>
 
 #include <cstdio>
@@ -39,7 +40,7 @@ const Data& data() {
         auto out = std::make_unique<Data>();
         SceneConfig cfg;
         cfg.scenario = Scenario::bulge;
-        cfg.square_mm = 7.0;
+        cfg.square_mm = 5.8;
         cfg.seed = 1;
         auto scene = SuitScene::create(cfg);
         if (!scene) {
@@ -91,6 +92,8 @@ void BM_CoreTrackStereoFrame(benchmark::State& state) {
     state.counters["state0_per_frame"] = double(state0) / double(frames);
 }
 BENCHMARK(BM_CoreTrackStereoFrame)->Unit(benchmark::kMillisecond);
+// One pass over the take (rest frame included), for callgrind: instructions per frame = Ir / 24.
+BENCHMARK(BM_CoreTrackStereoFrame)->Unit(benchmark::kMillisecond)->Iterations(kFrames);
 
 // The plain OpenCV pipeline, on the same frames and the same corners (features found once by
 // goodFeaturesToTrack on frame 0, paired between the views through the rest model).

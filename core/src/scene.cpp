@@ -1233,6 +1233,35 @@ std::vector<GroundTruthCorner> SuitScene::ground_truth(int64_t t_ns) const {
         }
 
         constexpr double kH = 1e-3;  // [squares] finite-difference step for the normal
+        // [px] around a corner that must be seen: the X-corner detector's outer ring (7/5 of its
+        // radius of 5 px) and one more for its bilinear samples.
+        constexpr double kSeenPx = 8.0;
+        // A fabric point at (fu, fv) is seen in a view: in the image (corners: by the margin),
+        // facing the camera, hidden neither by the occluder nor by the arm itself.
+        auto surface_point_visible = [&](int view, double fu, double fv, bool with_margin) {
+            const Vec3 x = m.fabric_point(fu, fv, p);
+            const Vec3 du = m.fabric_point(fu + kH, fv, p) - m.fabric_point(fu - kH, fv, p);
+            const Vec3 dv = m.fabric_point(fu, fv + kH, p) - m.fabric_point(fu, fv - kH, p);
+            const Vec3 normal = dv.cross(du).normalized();  // outward
+            const Camera& cam = m.cam[view];
+            const double margin = with_margin ? kImageMarginPx : 0.0;
+            double px = 0, py = 0, z = 0;
+            if (!cam.project(x, px, py, z) || px < margin || py < margin ||
+                px > cam.width - 1 - margin || py > cam.height - 1 - margin)
+                return false;
+            const Vec3 to_cam = cam.centre - x;
+            const double facing = normal.dot(to_cam) / to_cam.norm();
+            if (facing <= kFacingCos || (p.occluder && occluder_hides(p, cam.centre, x)))
+                return false;
+            // Hidden by the arm itself if its depth map is clearly nearer than the point. The map
+            // holds the surface at the pixel centre, up to 0.7 px away: allow for the depth slope
+            // of a surface seen at this angle.
+            const int ix = static_cast<int>(std::lround(px));
+            const int iy = static_cast<int>(std::lround(py));
+            const double tan_angle = std::sqrt(1.0 - facing * facing) / facing;
+            const double tol_mm = 1.0 + (z / cam.fx) * tan_angle;
+            return depth[view](iy, ix) >= z - tol_mm;
+        };
         out.reserve(static_cast<size_t>(m.n_u - 1) * (2 * m.v_half - 1));
         for (int u = 1; u < m.n_u; ++u) {
             for (int v = -(m.v_half - 1); v <= m.v_half - 1; ++v) {
@@ -1241,28 +1270,34 @@ std::vector<GroundTruthCorner> SuitScene::ground_truth(int64_t t_ns) const {
                 c.v = v;
                 const Vec3 x = m.fabric_point(u, v, p);
                 c.pos_mm = cv::Point3d(x.x(), x.y(), x.z());
-                const Vec3 du = m.fabric_point(u + kH, v, p) - m.fabric_point(u - kH, v, p);
-                const Vec3 dv = m.fabric_point(u, v + kH, p) - m.fabric_point(u, v - kH, p);
-                const Vec3 normal = dv.cross(du).normalized();  // outward
+                // Seen: the corner and the four squares that meet at it, as far along each checker
+                // line as a ring detector looks (kSeenPx in the image). A corner on the arm's
+                // outline, its far squares folded out of sight, is no X-junction in the image.
+                const double dir[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
                 for (int view = 0; view < 2; ++view) {
                     const Camera& cam = m.cam[view];
-                    double px = 0, py = 0, z = 0;
-                    bool vis = cam.project(x, px, py, z) && px >= kImageMarginPx &&
-                               py >= kImageMarginPx && px <= cam.width - 1 - kImageMarginPx &&
-                               py <= cam.height - 1 - kImageMarginPx;
-                    const Vec3 to_cam = cam.centre - x;
-                    const double facing = normal.dot(to_cam) / to_cam.norm();
-                    vis = vis && facing > kFacingCos;
-                    vis = vis && !(p.occluder && occluder_hides(p, cam.centre, x));
-                    if (vis) {
-                        // Hidden by the arm itself if its depth map is clearly nearer than the
-                        // corner. The map holds the surface at the pixel centre, up to 0.7 px
-                        // away: allow for the depth slope of a surface seen at this angle.
-                        const int ix = static_cast<int>(std::lround(px));
-                        const int iy = static_cast<int>(std::lround(py));
-                        const double tan_angle = std::sqrt(1.0 - facing * facing) / facing;
-                        const double tol_mm = 1.0 + (z / cam.fx) * tan_angle;
-                        vis = depth[view](iy, ix) >= z - tol_mm;
+                    bool vis = surface_point_visible(view, u, v, true);
+                    double cx = 0, cy = 0, cz = 0;
+                    vis = vis && cam.project(x, cx, cy, cz);
+                    for (int a = 0; a < 4 && vis; ++a) {
+                        // Along the line to where it is kSeenPx from the corner in the image
+                        // (foreshortening grows towards the outline: marched, not extrapolated);
+                        // more than most of a square is no X-junction either.
+                        double q = 0;
+                        bool far_enough = false;
+                        while (!far_enough && q < 0.8) {
+                            q += 0.05;
+                            const Vec3 y = m.fabric_point(u + q * dir[a][0], v + q * dir[a][1], p);
+                            double yx = 0, yy = 0, yz = 0;
+                            if (!cam.project(y, yx, yy, yz))
+                                break;
+                            far_enough = std::hypot(yx - cx, yy - cy) >= kSeenPx;
+                        }
+                        vis = far_enough &&
+                              surface_point_visible(view, u + q * dir[a][0], v + q * dir[a][1],
+                                                    false) &&
+                              surface_point_visible(view, u + 0.5 * q * dir[a][0],
+                                                    v + 0.5 * q * dir[a][1], false);
                     }
                     (view == 0 ? c.vis_left : c.vis_right) = vis;
                 }

@@ -8,6 +8,7 @@
 #include <unordered_set>
 
 #include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
 
 #include "skincap/core/triangulation.hpp"
@@ -93,7 +94,13 @@ struct Tracker::Impl {
     std::vector<std::array<uint8_t, 4>> has_offset3;
     std::vector<std::array<float, 2>> last_len;  // last accepted length of the +u and +v edges
     std::vector<std::array<uint64_t, 2>> last_len_frame;
-    std::array<cv::Mat, 2> prev_img;  // for the optical-flow fallback
+    struct ExtendWait {
+        uint64_t next = 0;  // frame from which the position is searched again
+        uint8_t fails = 0;
+    };
+    std::unordered_map<int64_t, ExtendWait> ext_wait;  // lattice extension: empty positions, by uv
+    std::array<cv::Mat, 2> prev_img;  // for the optical-flow fallback, half resolution
+    cv::Mat cur_half;
 
     // Scratch, kept between frames (no allocation once sizes settle).
     std::vector<cv::Point3d> Xp, Xt;
@@ -307,13 +314,17 @@ void Tracker::Impl::retry_view(int v, const cv::Mat& img) {
                 }
             }
             if (!lk_in.empty()) {
-                cv::calcOpticalFlowPyrLK(prev_img[size_t(v)], img, lk_in, lk_out, lk_status, lk_err,
-                                         cv::Size(21, 21), 3);
+                // At half resolution, as the previous image is kept (21x21 there spans 42 px).
+                cv::resize(img, cur_half, prev_img[size_t(v)].size(), 0, 0, cv::INTER_AREA);
+                for (auto& p : lk_in)
+                    p *= 0.5f;
+                cv::calcOpticalFlowPyrLK(prev_img[size_t(v)], cur_half, lk_in, lk_out, lk_status,
+                                         lk_err, cv::Size(21, 21), 2);
                 for (size_t q = 0; q < lk_idx.size(); ++q) {
                     if (!lk_status[q])
                         continue;
                     retry_idx.push_back(lk_idx[q]);
-                    retry_pred.push_back(lk_out[q]);
+                    retry_pred.push_back(lk_out[q] * 2.f);
                 }
             }
         }
@@ -541,9 +552,11 @@ Status Tracker::track(const cv::Mat& left, const cv::Mat& right, uint64_t frame_
     if (m.prm.extend_lattice && m.frames > 0)
         m.extend(img);
     lap(TrackStage::extend);
-    // The optical-flow fallback needs the previous images (buffers reused: no allocation).
+    // The optical-flow fallback needs the previous images. It only has to bring a corner within
+    // the X-corner search window, so half resolution does (a quarter of the bytes to keep every
+    // frame; buffers reused: no allocation).
     for (int v = 0; v < 2; ++v)
-        img[v]->copyTo(m.prev_img[size_t(v)]);
+        cv::resize(*img[v], m.prev_img[size_t(v)], cv::Size(), 0.5, 0.5, cv::INTER_AREA);
     ++m.frames;
 
     const size_t nn = m.topo->vertex_count();
@@ -585,6 +598,8 @@ void Tracker::Impl::extend(const cv::Mat* img[2]) {
             const cv::Point2i uv = T.grid_uv[i] + kStep[k];
             if (known.count(uv_key(uv)) || !proposed.insert(uv_key(uv)).second)
                 continue;
+            if (auto w = ext_wait.find(uv_key(uv)); w != ext_wait.end() && w->second.next > frames)
+                continue;
             const int32_t back = T.neighbours[i][size_t((k + 2) % 4)];
             if (back < 0 || !valid[size_t(back)])
                 continue;
@@ -598,39 +613,66 @@ void Tracker::Impl::extend(const cv::Mat* img[2]) {
     }
     if (props.empty())
         return;
+    // Most proposals find nothing (the fabric's edge, the far side of the arm): the left view is
+    // searched first, and the right one only where the left found a corner of the other kind near
+    // the continued line. The window is what that acceptance test allows.
+    std::vector<float> steps;
+    for (const Proposal& pr : props)
+        steps.push_back(pr.step_px);
+    std::nth_element(steps.begin(), steps.begin() + long(steps.size() / 2), steps.end());
+    const int radius =
+        std::clamp(int(std::ceil(0.4f * steps[steps.size() / 2])), 1, prm.max_search_radius_px);
     std::array<std::vector<XCornerFix>, 2> fx;
-    for (int v = 0; v < 2; ++v) {
-        if (!refine_xcorners(*img[v], where[size_t(v)], prm.max_search_radius_px, fx[size_t(v)],
-                             prm.xcorner))
-            return;
-    }
-    std::vector<cv::Point2i> grid;  // copied only when a corner joins
+    if (!refine_xcorners(*img[0], where[0], radius, fx[0], prm.xcorner))
+        return;
+    std::vector<size_t> left_ok;
+    std::vector<cv::Point2f> right_where;
     for (size_t p = 0; p < props.size(); ++p) {
+        const XCornerFix& f = fx[0][p];
         const size_t from = props[p].from;
+        const float step_px = props[p].step_px;
+        // An edge neighbour is of the other kind than the corner it continues from; found near
+        // where the line predicts it, and not back on the corner it continues from.
+        if (!f.found || same_kind(f.corner.bright_angle, bright[0][from]) ||
+            cv::norm(f.corner.position_px - where[0][p]) > 0.4 * step_px ||
+            cv::norm(f.corner.position_px - px[0][from]) < 0.5 * step_px) {
+            // Nothing there: look again in 2, then every 4 frames (a corner turning into view
+            // joins a few frames late; searching every border every frame costs a fifth of the
+            // frame).
+            auto& w = ext_wait[uv_key(props[p].uv)];
+            w.fails = uint8_t(std::min(w.fails + 1, 2));
+            w.next = frames + (uint64_t(1) << w.fails);
+            continue;
+        }
+        left_ok.push_back(p);
+        right_where.push_back(where[1][p]);
+    }
+    if (left_ok.empty())
+        return;
+    std::vector<XCornerFix> right_fx;
+    if (!refine_xcorners(*img[1], right_where, radius, right_fx, prm.xcorner))
+        return;
+    std::vector<cv::Point2i> grid;  // copied only when a corner joins
+    std::vector<cv::Point2d> one(1);
+    for (size_t q = 0; q < left_ok.size(); ++q) {
+        const size_t p = left_ok[q];
+        const size_t from = props[p].from;
+        const XCornerFix* f2[2] = {&fx[0][p], &right_fx[q]};
+        if (!f2[1]->found || same_kind(f2[1]->corner.bright_angle, bright[1][from]))
+            continue;
         cv::Point2d nmz[2];
         cv::Point2f at[2];
         int8_t polarity[2];
         uint16_t angle[2];
-        bool ok = true;
-        for (int v = 0; v < 2 && ok; ++v) {
-            const XCornerFix& f = fx[size_t(v)][p];
-            // An edge neighbour is of the other kind than the corner it continues from.
-            ok = f.found && !same_kind(f.corner.bright_angle, bright[size_t(v)][from]);
-            if (!ok)
-                break;
-            at[v] = f.corner.position_px;
-            polarity[v] = f.corner.polarity;
-            angle[v] = f.corner.bright_angle;
-            std::vector<cv::Point2d> one{cv::Point2d(at[v])};
+        for (int v = 0; v < 2; ++v) {
+            at[v] = f2[v]->corner.position_px;
+            polarity[v] = f2[v]->corner.polarity;
+            angle[v] = f2[v]->corner.bright_angle;
+            one[0] = cv::Point2d(at[v]);
             normalize_points(calib, v, one);
             nmz[v] = one[0];
         }
-        if (!ok || epipolar_px(nmz[0], nmz[1]) > prm.max_epipolar_px)
-            continue;
-        // Found near where the line predicts it, and not back on the corner it continues from.
-        const float step_px = props[p].step_px;
-        if (cv::norm(at[0] - where[0][p]) > 0.4 * step_px ||
-            cv::norm(at[0] - px[0][from]) < 0.5 * step_px)
+        if (epipolar_px(nmz[0], nmz[1]) > prm.max_epipolar_px)
             continue;
         cv::Point3d X;
         if (!triangulate_dlt(nv, nmz, 2, X) || !edge_ok(dist(X, X1[from]), 0.f))

@@ -1,5 +1,9 @@
 #include "skincap/core/triangulation.hpp"
 
+#include <algorithm>
+#include <cmath>
+
+#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <opencv2/calib3d.hpp>
 
@@ -16,6 +20,52 @@ NormalizedView normalized_view(const StereoCalibration& calib, int view) {
     }
     return v;
 }
+
+namespace {
+
+// The eigenvector of the smallest eigenvalue of the symmetric positive semi-definite A^T A, i.e.
+// A's right singular vector of its smallest singular value (the DLT solution). Inverse iteration on
+// an LDLT factorisation: with one eigenvalue near zero and the others far above it (two or more
+// rays that pin a point down), two steps reach double precision, at a fifth of the cost of a full
+// 4x4 eigen decomposition. Where the pivots do not show one clear null direction, the full
+// decomposition decides (and rejects rays that leave two).
+bool smallest_eigenvector(const Eigen::Matrix4d& M, Eigen::Vector4d& out) {
+    const double tr = M.trace();
+    if (!(tr > 0))
+        return false;
+    Eigen::LDLT<Eigen::Matrix4d> ldlt(M + Eigen::Matrix4d::Identity() * (1e-13 * tr));
+    if (ldlt.info() == Eigen::Success) {
+        Eigen::Vector4d d = ldlt.vectorD().cwiseAbs();
+        std::sort(d.data(), d.data() + 4);
+        // One tiny pivot (the null direction), the next well clear of it.
+        if (d[1] > 1e-9 * tr && d[0] < 1e-3 * d[1]) {
+            Eigen::Vector4d x(0, 0, 1, 1);
+            for (int it = 0; it < 3; ++it) {
+                x = ldlt.solve(x);
+                const double nx = x.norm();
+                if (!(nx > 0) || !std::isfinite(nx))
+                    break;
+                x /= nx;
+            }
+            if (x.allFinite()) {
+                out = x;
+                return true;
+            }
+        }
+    }
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> es(M);
+    if (es.info() != Eigen::Success)
+        return false;
+    // Rays that do not pin a point down (one camera twice, parallel rays) leave a second null
+    // direction: the two smallest eigenvalues are then both ~0.
+    const Eigen::Vector4d ev = es.eigenvalues();  // ascending
+    if (ev[1] <= 1e-14 * ev[3])
+        return false;
+    out = es.eigenvectors().col(0);
+    return true;
+}
+
+}  // namespace
 
 bool triangulate_dlt(const NormalizedView* views, const cv::Point2d* x, size_t n,
                      cv::Point3d& out) {
@@ -38,17 +88,9 @@ bool triangulate_dlt(const NormalizedView* views, const cv::Point2d* x, size_t n
             AtA.noalias() += row * row.transpose();
         }
     }
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> es(AtA);
-    if (es.info() != Eigen::Success)
+    Eigen::Vector4d X;
+    if (!smallest_eigenvector(AtA, X))
         return false;
-    // Rays that do not pin a point down (one camera twice, parallel rays) leave a second null
-    // direction: the two smallest eigenvalues are then both ~0.
-    const Eigen::Vector4d ev = es.eigenvalues();  // ascending
-    if (ev[1] <= 1e-14 * ev[3])
-        return false;
-    const Eigen::Vector4d X = es.eigenvectors().col(0);
-    if (std::abs(X[3]) < 1e-12)
-        return false;              // point at infinity: parallel rays
     const double w = X[3] * 1e-3;  // back to millimetres
     out = cv::Point3d(X[0] / w, X[1] / w, X[2] / w);
     // In front of every camera (cheirality).

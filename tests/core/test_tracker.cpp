@@ -67,7 +67,7 @@ TrackRun track_scenario(Scenario scenario, int frames) {
     return run;
 }
 
-// The measured figures (README of the note) are from 240 frames; 90 keep the test short. Bounds
+// The accuracy table of scripts/accuracy.sh runs 240 frames; 90 keep the test short. Bounds
 // are the where met, else just below what this code measures, so a regression fails.
 TEST(Tracker, RestIsTrackedExactly) {
     const TrackRun r = track_scenario(Scenario::rest, 60);
@@ -83,8 +83,9 @@ TEST(Tracker, BulgeFastAndFlexion) {
         const TrackRun r = track_scenario(s, 90);
         EXPECT_LE(r.score.state[0].rmse_mm, 0.3) << scenario_name(s);
         EXPECT_LE(r.score.state[0].max_mm, 5.0) << scenario_name(s);
-        EXPECT_GE(r.score.coverage(), 0.92) << scenario_name(s);
+        EXPECT_GE(r.score.coverage(), 0.98) << scenario_name(s);
         EXPECT_EQ(r.score.identity_errors, 0u) << scenario_name(s);
+        EXPECT_NEAR(r.mu, 20.0, 0.2) << scenario_name(s);
     }
 }
 

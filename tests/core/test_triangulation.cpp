@@ -79,6 +79,47 @@ TEST(Triangulation, UsesAllNViews) {
     EXPECT_LT(cv::norm(three - X), cv::norm(two - X));
 }
 
+// The DLT by a full SVD of A (OpenCV's), the reference for the fast eigenvector solve.
+cv::Point3d svd_dlt(const NormalizedView* views, const cv::Point2d* x, int n) {
+    cv::Mat A(2 * n, 4, CV_64F);
+    for (int i = 0; i < n; ++i)
+        for (int k = 0; k < 2; ++k)
+            for (int c = 0; c < 4; ++c)
+                A.at<double>(2 * i + k, c) =
+                    (c == 3 ? 1e-3 : 1.0) *  // the same column scaling as triangulate_dlt
+                    ((k == 0 ? x[i].x : x[i].y) * views[i].P(2, c) - views[i].P(k, c));
+    cv::Mat sv, u, vt;
+    cv::SVD::compute(A, sv, u, vt, cv::SVD::FULL_UV);
+    const cv::Mat X = vt.row(3);
+    const double w = X.at<double>(3) * 1e-3;
+    return {X.at<double>(0) / w, X.at<double>(1) / w, X.at<double>(2) / w};
+}
+
+TEST(Triangulation, MatchesAFullSvdOnNoisyRays) {
+    // Noise up to a few pixels (rays that miss each other), two and three views.
+    StereoCalibration c = test_rig();
+    NormalizedView views[3] = {normalized_view(c, 0), normalized_view(c, 1), normalized_view(c, 0)};
+    views[2].P(0, 3) = 80;
+    std::mt19937_64 rng(11);
+    std::uniform_real_distribution<double> xy(-150, 150), z(850, 1150);
+    std::normal_distribution<double> noise(0, 2.0 / 2400);
+    double worst_mm = 0;
+    for (int i = 0; i < 300; ++i) {
+        const cv::Point3d X(xy(rng), xy(rng), z(rng));
+        cv::Point2d pts[3];
+        for (int v = 0; v < 3; ++v) {
+            const cv::Vec3d y = views[v].P * cv::Vec4d(X.x, X.y, X.z, 1);
+            pts[v] = {y[0] / y[2] + noise(rng), y[1] / y[2] + noise(rng)};
+        }
+        for (int n = 2; n <= 3; ++n) {
+            cv::Point3d got;
+            ASSERT_TRUE(triangulate_dlt(views, pts, size_t(n), got));
+            worst_mm = std::max(worst_mm, cv::norm(got - svd_dlt(views, pts, n)));
+        }
+    }
+    EXPECT_LT(worst_mm, 1e-6);
+}
+
 TEST(Triangulation, RejectsDegenerateInput) {
     const StereoCalibration c = test_rig();
     const NormalizedView views[2] = {normalized_view(c, 0), normalized_view(c, 0)};

@@ -9,7 +9,8 @@ struct GroundTruthCorner {
     int u = 0, v = 0;    // integer grid coordinates on the fabric
     cv::Point3d pos_mm;  // position in the left-camera frame [mm]
     bool vis_left = false,
-         vis_right = false;  // visible (not occluded, facing the camera, in image)
+         vis_right = false;  // visible: in image; it and its four squares around it facing the
+                             // camera, not occluded (SuitScene::ground_truth)
 };
 
 }  // namespace skincap::core

@@ -61,8 +61,9 @@ class SuitScene {
     // Every suit corner at t_ns, always the same corners in the same order (u major, then v): u
     // along the arm from the shoulder-side cuff, v around it from the front; corner (u, v) is at
     // fabric coordinate (u, v) in squares. Position in the left-camera frame [mm]; visible in a
-    // view = inside the image by 6 px, facing the camera (cos > 0.15) and hidden neither by the
-    // occluder nor by the arm itself.
+    // view = inside the image by 6 px, and the corner and the points a quarter square from it
+    // along its four checker lines all face the camera (cos > 0.15) and are hidden neither by the
+    // occluder nor by the arm itself (a corner on the arm's outline shows half an X-junction).
     std::vector<GroundTruthCorner> ground_truth(int64_t t_ns) const;
 
   private:
