@@ -29,6 +29,11 @@ skincap_need(yaml-cpp_FOUND "yaml-cpp" libyaml-cpp-dev)
 find_package(spdlog QUIET CONFIG)
 skincap_need(spdlog_FOUND "spdlog" libspdlog-dev)
 
+if(NOT SKINCAP_FUZZ)
+  find_package(nlohmann_json 3.10 QUIET CONFIG)
+  skincap_need(nlohmann_json_FOUND "nlohmann-json 3.10 (skincap recv's JSON summary)" nlohmann-json3-dev)
+endif()
+
 skincap_need(PKG_CONFIG_FOUND "pkg-config" pkg-config)
 pkg_check_modules(SYSTEMD QUIET IMPORTED_TARGET libsystemd)
 skincap_need(SYSTEMD_FOUND "libsystemd" libsystemd-dev)

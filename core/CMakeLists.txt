@@ -9,6 +9,7 @@ add_library(skincap_core STATIC
   src/csv.cpp
   src/scene.cpp
   src/frame_pairing.cpp
+  src/hole_filling.cpp
   src/lattice.cpp
   src/mesh.cpp
   src/overlay.cpp
@@ -20,6 +21,7 @@ add_library(skincap_core STATIC
   src/triangulation.cpp
   src/stereo_calibration.cpp
   src/xcorner.cpp
+  src/one_view.cpp
 )
 target_include_directories(skincap_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(skincap_core PUBLIC Eigen3::Eigen ${SKINCAP_OPENCV_LIBS})

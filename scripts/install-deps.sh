@@ -20,8 +20,9 @@ host_pkgs=(
   clang clang-format clang-tidy libclang-rt-14-dev
   libopencv-dev libeigen3-dev libboost-dev libgpiod-dev libcamera-dev libsystemd-dev
   libgtest-dev libgmock-dev libbenchmark-dev
-  libcli11-dev libyaml-cpp-dev libspdlog-dev
+  libcli11-dev libyaml-cpp-dev libspdlog-dev nlohmann-json3-dev
   python3-meshio  # a real PLY reader for the tests
+  tshark          # the wire format's Wireshark dissector test (tools/wireshark/skincap.lua)
 )
 arm_pkgs=(g++-aarch64-linux-gnu qemu-user mmdebstrap)
 
@@ -43,6 +44,8 @@ if [ "${#missing[@]}" -gt 0 ]; then
   echo "install-deps.sh: installing ${missing[*]}"
   sudo=""
   [ "$(id -u)" -ne 0 ] && sudo=sudo
+  # tshark's wireshark-common asks whether non-root users may capture: answer no, unattended.
+  echo "wireshark-common wireshark-common/install-setuid boolean false" | $sudo debconf-set-selections
   $sudo apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 else

@@ -27,7 +27,8 @@ if(NOT CMAKE_CROSSCOMPILING AND NOT SKINCAP_SANITIZE)
   # Build-system checks: run once, on the host tree.
   add_test(NAME layering COMMAND ${PROJECT_SOURCE_DIR}/scripts/check-layering.sh)
   foreach(dep "OpenCV;libopencv-dev" "Eigen3;libeigen3-dev" "CLI11;libcli11-dev" "yaml-cpp;libyaml-cpp-dev"
-              "GTest;libgtest-dev libgmock-dev" "benchmark;libbenchmark-dev")
+              "GTest;libgtest-dev libgmock-dev" "benchmark;libbenchmark-dev" "Boost;libboost-dev"
+              "nlohmann_json;nlohmann-json3-dev")
     list(GET dep 0 name)
     list(GET dep 1 deb)
     add_test(NAME missing_dependency_${name}

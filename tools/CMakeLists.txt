@@ -3,10 +3,12 @@ add_executable(skincap
   skincap/main.cpp
   skincap/cmd_calibrate.cpp
   skincap/cmd_reconstruct.cpp
+  skincap/cmd_recv.cpp
   skincap/cmd_score.cpp
   skincap/cmd_sim.cpp
+  skincap/cmd_stream.cpp
 )
 target_compile_definitions(skincap PRIVATE SKINCAP_VERSION="${PROJECT_VERSION}")
-target_link_libraries(skincap PRIVATE skincap_core skincap_hal skincap_hal_sim CLI11::CLI11
-                                      spdlog::spdlog)
+target_link_libraries(skincap PRIVATE skincap_core skincap_hal skincap_hal_sim skincap_net_udp
+                                      CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json)
 skincap_component(skincap)

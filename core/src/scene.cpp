@@ -1283,7 +1283,17 @@ std::vector<GroundTruthCorner> SuitScene::ground_truth(int64_t t_ns) const {
                         // Along the line to where it is kSeenPx from the corner in the image
                         // (foreshortening grows towards the outline: marched, not extrapolated);
                         // more than most of a square is no X-junction either.
-                        double q = 0;
+                        // Start where a short step's image length extrapolates to kSeenPx (the
+                        // image length grows slower than that towards the outline, never faster).
+                        const Vec3 y0 =
+                            m.fabric_point(u + 0.01 * dir[a][0], v + 0.01 * dir[a][1], p);
+                        double x0 = 0, yy0 = 0, z0 = 0;
+                        if (!cam.project(y0, x0, yy0, z0)) {
+                            vis = false;
+                            break;
+                        }
+                        const double px_per_square = std::hypot(x0 - cx, yy0 - cy) / 0.01;
+                        double q = px_per_square > 0 ? kSeenPx / px_per_square - 0.05 : 0.8;
                         bool far_enough = false;
                         while (!far_enough && q < 0.8) {
                             q += 0.05;

@@ -1,5 +1,6 @@
 #include "skincap/core/scoring.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <unordered_map>
@@ -72,6 +73,7 @@ Status Scorer::begin(const MeshFrame& f0, const std::vector<GroundTruthCorner>& 
     sum2_.fill(0);
     sum_.fill(0);
     had_identity_error_.clear();
+    episodes_.clear();
     add(f0, gt0);
     return {};
 }
@@ -115,16 +117,40 @@ void Scorer::add(const MeshFrame& f, const std::vector<GroundTruthCorner>& gt) {
             }
         }
     }
+    const uint64_t frame = s_.frames - 1;
     for (const auto& g : gt) {
-        if (!g.vis_left || !g.vis_right)
-            continue;
         auto it = vertex_of_truth.find(key({g.u, g.v}));
         if (it == vertex_of_truth.end())
             continue;  // not known to the model
+        const bool both = g.vis_left && g.vis_right;
+        const bool state0 = f.state[it->second] == VertexState::triangulated;
+        Episode& ep = episodes_[key({g.u, g.v})];
+        if (!both) {
+            if (ep.waiting)
+                ++s_.reacq_abandoned, ep.waiting = false;
+            ep.hidden = ep.seen_before;
+            continue;
+        }
+        if (ep.hidden) {
+            ep.hidden = false;
+            ep.waiting = true;
+            ep.since = frame;
+        }
+        ep.seen_before = true;
+        if (ep.waiting && state0) {
+            const uint64_t d = frame - ep.since;
+            ++s_.reacquired;
+            s_.reacq_delay_sum += d;
+            s_.reacq_delay_max = std::max(s_.reacq_delay_max, d);
+            ep.waiting = false;
+        }
         ++s_.visible_known;
-        if (f.state[it->second] == VertexState::triangulated)
+        if (state0)
             ++s_.visible_known_state0;
     }
+    s_.reacq_pending = 0;
+    for (const auto& [k, ep] : episodes_)
+        s_.reacq_pending += ep.waiting;
 }
 
 }  // namespace skincap::core

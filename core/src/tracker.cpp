@@ -11,6 +11,8 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
 
+#include "skincap/core/hole_filling.hpp"
+#include "skincap/core/one_view.hpp"
 #include "skincap/core/triangulation.hpp"
 
 namespace skincap::core {
@@ -115,6 +117,17 @@ struct Tracker::Impl {
     std::vector<float> lk_err, vx, vy;
     std::array<std::vector<cv::Point2d>, 2> norm;
     std::vector<uint8_t> tri, valid;
+    // Occlusions (paper 6.3 to 6.5): each vertex's state in the last frame, this frame's estimate.
+    std::vector<uint8_t> prev_state, est;
+    std::vector<cv::Point3d> Xe;
+    std::vector<int> unknown_of, comp;
+    std::vector<int8_t> ov_view;
+    std::vector<cv::Point3f> fill_prev, fill_cur;
+    std::vector<uint8_t> fill_prev_known, fill_cur_known, filled;
+    HoleFiller filler;
+    int newton_iterations = 0;  // the most one solve took this frame
+
+    void estimate_occluded(const MeshTopology& T, size_t n);
 
     void add_vertex(const cv::Point3d& X, const cv::Point2f p[2], const int8_t polarity[2],
                     const uint16_t angle[2]) {
@@ -132,6 +145,7 @@ struct Tracker::Impl {
             offset[size_t(v)].push_back({});
             has_offset[size_t(v)].push_back({0, 0, 0, 0});
         }
+        prev_state.push_back(0);
         last_len.push_back({0.f, 0.f});
         last_len_frame.push_back({0, 0});
         offset3.push_back({});
@@ -424,6 +438,8 @@ Status Tracker::track(const cv::Mat& left, const cv::Mat& right, uint64_t frame_
             !s)
             return s.error();
         m.retry_view(v, *img[v]);
+        if (m.prm.fault_injection)
+            m.prm.fault_injection(frame_index, v, m.fixes[size_t(v)]);
     }
     lap(TrackStage::refine);
 
@@ -500,7 +516,10 @@ Status Tracker::track(const cv::Mat& left, const cv::Mat& right, uint64_t frame_
         // Without a motion history (just found again), its offsets to its neighbours must be the
         // ones it had: the local fabric turns slowly; a corner one diagonal off turns them by 90
         // deg.
-        if (!m.has2[i] && edges > 0) {
+        // An estimated corner (state 1 or 2 last frame) found again must be near its estimate,
+        // which moved with the surface while it was hidden.
+        const bool followed = m.has2[i] || m.prev_state[i] == 1 || m.prev_state[i] == 2;
+        if (!followed && edges > 0) {
             for (int k = 0; k < 4; ++k) {
                 const int32_t j = T.neighbours[i][size_t(k)];
                 if (j < 0 || !m.tri[size_t(j)] || !m.has_offset3[i][size_t(k)])
@@ -510,22 +529,69 @@ Status Tracker::track(const cv::Mat& left, const cv::Mat& right, uint64_t frame_
                     ++fails;
             }
         }
-        m.valid[i] = edges > 0 ? (2 * fails < edges && (!m.has2[i] || jump < 0.5 * m.mu))
+        // A corner found again after it was estimated or lost continues the lattice's lines: the
+        // fabric is smooth, so its edge to a neighbour turns little from the neighbour's next
+        // edge on the same line (a tracker on the occluder's outline does not).
+        if (m.prev_state[i] != 0 && edges > 0) {
+            for (int k = 0; k < 4; ++k) {
+                const int32_t j = T.neighbours[i][size_t(k)];
+                if (j < 0 || !m.tri[size_t(j)])
+                    continue;
+                const int32_t jj = T.neighbours[size_t(j)][size_t(k)];
+                if (jj < 0 || !m.tri[size_t(jj)])
+                    continue;
+                const cv::Point3d a = m.Xt[size_t(j)] - m.Xt[i];
+                const cv::Point3d b = m.Xt[size_t(jj)] - m.Xt[size_t(j)];
+                const double na = cv::norm(a), nb = cv::norm(b);
+                if (na <= 0 || nb <= 0 || a.dot(b) < std::cos(0.25 * CV_PI) * na * nb)
+                    ++fails;
+            }
+        }
+        m.valid[i] = edges > 0 ? (2 * fails < edges && (!followed || jump < 0.5 * m.mu))
                                : (m.has2[i] && jump < m.prm.max_edge_change_mm);
     }
     lap(TrackStage::validate);
 
-    // 4. Update the state. Invalid corners keep their last position (state 3 until the occlusion
-    //    handling estimates them); their prediction is their last position.
+    // 4. Occlusions: corners that failed are estimated from one view or interpolated (paper 6.3,
+    //    6.4); the estimates guide the search in the next frame (6.5).
+    m.est.assign(n, 3);
+    m.Xe.resize(n);
     for (size_t i = 0; i < n; ++i) {
-        if (m.valid[i]) {
+        if (m.valid[i])
+            m.est[i] = 0, m.Xe[i] = m.Xt[i];
+    }
+    m.newton_iterations = 0;
+    if (m.prm.estimate_occluded && m.frames > 0) {
+        m.estimate_occluded(T, n);
+        // Tracking guidance (6.5): where an estimated corner was not found, its image position is
+        // the estimate's projection, so the search resumes where the corner will reappear.
+        for (int v = 0; v < 2; ++v) {
+            std::vector<cv::Point3d> pts;
+            std::vector<size_t> idx;
+            for (size_t i = 0; i < n; ++i) {
+                if ((m.est[i] == 1 || m.est[i] == 2) && !m.found[size_t(v)][i])
+                    pts.push_back(m.Xe[i]), idx.push_back(i);
+            }
+            std::vector<cv::Point2f> at;
+            m.project(v, pts, at);
+            for (size_t q = 0; q < idx.size(); ++q)
+                m.px[size_t(v)][idx[q]] = at[q];
+        }
+    }
+
+    // 5. Update the state. A lost corner keeps its last position and has no motion; an estimated
+    //    one moves with its estimate (its prediction for the next frame).
+    for (size_t i = 0; i < n; ++i) {
+        if (m.est[i] <= 2) {
             m.X2[i] = m.X1[i];
-            m.has2[i] = m.has1[i];
-            m.X1[i] = m.Xt[i];
+            // Motion only from two measured positions: an estimate's noise, extrapolated, runs off.
+            m.has2[i] = m.est[i] == 0 && m.prev_state[i] == 0;
+            m.X1[i] = m.Xe[i];
             m.has1[i] = 1;
         } else {
             m.has2[i] = 0;
         }
+        m.prev_state[i] = m.est[i];
     }
     for (size_t i = 0; i < n; ++i) {
         if (!m.valid[i])
@@ -567,11 +633,165 @@ Status Tracker::track(const cv::Mat& left, const cv::Mat& right, uint64_t frame_
     out.state.resize(nn);
     for (size_t i = 0; i < nn; ++i) {
         out.pos_mm[i] = cv::Point3f(m.X1[i]);
-        const bool ok = i < n ? m.valid[i] != 0 : true;  // joined this frame: just validated
-        out.state[i] = ok ? VertexState::triangulated : VertexState::lost;
+        // Joined this frame: just validated.
+        out.state[i] = i < n ? VertexState(m.est[i]) : VertexState::triangulated;
     }
     out.update_report();
+    out.report.newton_iterations = m.newton_iterations;
     return {};
+}
+
+// One view (paper 6.3): a corner that failed but was found in a view lies on that view's ray; its
+// depth, jointly with the other such corners it shares edges with, keeps its edges at their
+// lengths of the last frame (triangle pose estimation, Newton). Found in both views but failed,
+// the view is chosen by the criterion: each view's estimate from the valid neighbours alone, the
+// one whose edges fit. Then (6.4) corners hidden in both views, or whose estimate failed, are
+// interpolated from the lattice around them; a corner with no known corner around stays lost.
+void Tracker::Impl::estimate_occluded(const MeshTopology& T, size_t n) {
+    // Edge lengths of the last frame need both ends known then.
+    auto last_len_ok = [&](size_t i, size_t j) { return prev_state[i] <= 2 && prev_state[j] <= 2; };
+    ov_view.assign(n, -1);
+    std::vector<size_t> cand;
+    for (size_t i = 0; i < n; ++i) {
+        if (est[i] == 0 || prev_state[i] > 2)
+            continue;
+        const bool f0 = found[0][i] != 0, f1 = found[1][i] != 0;
+        if (f0 != f1) {
+            ov_view[i] = f0 ? 0 : 1;
+        } else if (f0 && f1) {
+            // Both: each view's estimate from the valid neighbours; the better fit wins.
+            double best = 1e30;
+            for (int v = 0; v < 2; ++v) {
+                auto ray = ray_of(calib, v, px[size_t(v)][i]);
+                if (!ray)
+                    continue;
+                OneViewProblem pb;
+                pb.unknowns.push_back({*ray, std::max(1.0, depth_along(*ray, X1[i]))});
+                for (int k = 0; k < 4; ++k) {
+                    const int32_t j = T.neighbours[i][size_t(k)];
+                    if (j < 0 || est[size_t(j)] != 0 || !last_len_ok(i, size_t(j)))
+                        continue;
+                    pb.fixed_mm.push_back(Xe[size_t(j)]);
+                    pb.edges.push_back(
+                        {0, int(pb.fixed_mm.size() - 1), true, dist(X1[i], X1[size_t(j)])});
+                }
+                auto sol = solve_one_view(pb, prm.one_view);
+                if (!sol || !sol->converged)
+                    continue;
+                newton_iterations = std::max(newton_iterations, sol->iterations);
+                if (sol->max_residual_mm < best)
+                    best = sol->max_residual_mm, ov_view[i] = int8_t(v);
+            }
+        }
+        if (ov_view[i] >= 0)
+            cand.push_back(i);
+    }
+    // Unknowns need two edges (to valid corners or to other unknowns); drop the rest until stable.
+    unknown_of.assign(n, -1);
+    bool changed = true;
+    while (changed) {
+        changed = false;
+        for (size_t i : cand) {
+            if (ov_view[i] < 0)
+                continue;
+            int edges = 0;
+            for (int k = 0; k < 4; ++k) {
+                const int32_t j = T.neighbours[i][size_t(k)];
+                if (j >= 0 && (est[size_t(j)] == 0 || ov_view[size_t(j)] >= 0) &&
+                    last_len_ok(i, size_t(j)))
+                    ++edges;
+            }
+            if (edges < 2)
+                ov_view[i] = -1, changed = true;
+        }
+    }
+    // Connected groups of unknowns, each one problem.
+    comp.assign(n, -1);
+    int ncomp = 0;
+    std::vector<size_t> stack, members;
+    for (size_t s0 : cand) {
+        if (ov_view[s0] < 0 || comp[s0] >= 0)
+            continue;
+        members.clear();
+        stack.assign(1, s0);
+        comp[s0] = ncomp;
+        while (!stack.empty()) {
+            const size_t i = stack.back();
+            stack.pop_back();
+            members.push_back(i);
+            for (int k = 0; k < 4; ++k) {
+                const int32_t j = T.neighbours[i][size_t(k)];
+                if (j >= 0 && ov_view[size_t(j)] >= 0 && comp[size_t(j)] < 0 &&
+                    last_len_ok(i, size_t(j))) {
+                    comp[size_t(j)] = ncomp;
+                    stack.push_back(size_t(j));
+                }
+            }
+        }
+        ++ncomp;
+        OneViewProblem pb;
+        bool ok = true;
+        for (size_t q = 0; q < members.size() && ok; ++q) {
+            const size_t i = members[q];
+            unknown_of[i] = int(q);
+            auto ray = ray_of(calib, ov_view[i], px[size_t(ov_view[i])][i]);
+            ok = ray.ok();
+            if (ok)
+                pb.unknowns.push_back({*ray, std::max(1.0, depth_along(*ray, X1[i]))});
+        }
+        if (!ok)
+            continue;
+        for (size_t i : members) {
+            for (int k = 0; k < 4; ++k) {
+                const int32_t j = T.neighbours[i][size_t(k)];
+                if (j < 0 || !last_len_ok(i, size_t(j)))
+                    continue;
+                const double len = dist(X1[i], X1[size_t(j)]);
+                if (est[size_t(j)] == 0) {
+                    pb.fixed_mm.push_back(Xe[size_t(j)]);
+                    pb.edges.push_back({unknown_of[i], int(pb.fixed_mm.size() - 1), true, len});
+                } else if (ov_view[size_t(j)] >= 0 && comp[size_t(j)] == comp[i] && size_t(j) > i) {
+                    pb.edges.push_back({unknown_of[i], unknown_of[size_t(j)], false, len});
+                }
+            }
+        }
+        auto sol = solve_one_view(pb, prm.one_view);
+        if (!sol)
+            continue;
+        newton_iterations = std::max(newton_iterations, sol->iterations);
+        // Accepted when it converged and every edge is back near its length (a stretch the
+        // fabric can make in a frame).
+        if (!sol->converged || sol->max_residual_mm > prm.max_edge_change_mm)
+            continue;
+        for (size_t i : members) {
+            est[i] = 1;
+            Xe[i] = sol->points_mm[size_t(unknown_of[i])];
+        }
+    }
+
+    // 6.4: the rest, from the lattice around them (positions of the last frame where known).
+    fill_prev.resize(n);
+    fill_cur.resize(n);
+    fill_prev_known.resize(n);
+    fill_cur_known.resize(n);
+    size_t holes = 0;
+    for (size_t i = 0; i < n; ++i) {
+        fill_prev[i] = cv::Point3f(X1[i]);
+        fill_prev_known[i] = prev_state[i] <= 2;
+        fill_cur[i] = cv::Point3f(Xe[i]);
+        fill_cur_known[i] = est[i] <= 1;
+        holes += est[i] > 1;
+    }
+    if (holes == 0)
+        return;
+    auto nf = filler.fill(T, prm.fill_method, fill_prev, fill_prev_known, fill_cur, fill_cur_known,
+                          filled);
+    if (!nf)
+        return;
+    for (size_t i = 0; i < n; ++i) {
+        if (est[i] > 1 && filled[i])
+            est[i] = 2, Xe[i] = cv::Point3d(fill_cur[i]);
+    }
 }
 
 // Corners that come into view (the arm turns) join the lattice: at each valid border corner, the

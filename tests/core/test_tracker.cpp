@@ -1,8 +1,11 @@
 // Tracking and reconstruction on rendered scenes, scored against the simulator's ground truth.
 #include "skincap/core/tracker.hpp"
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <map>
+#include <random>
 
 #include <gtest/gtest.h>
 
@@ -59,11 +62,19 @@ TrackRun track_scenario(Scenario scenario, int frames) {
     run.score = scorer.summary();
     run.final_vertices = mesh.pos_mm.size();
     const auto& s0 = run.score.state[0];
+    const auto& s1 = run.score.state[1];
+    const auto& s2 = run.score.state[2];
     std::printf(
-        "%-8s rest %zu vertices (mu %.3f sigma %.3f mm), %zu at the end: state-0 RMSE %.4f mm, max "
-        "%.3f mm, coverage %.4f, identity errors %llu\n",
+        "%-9s rest %zu vertices (mu %.3f sigma %.3f mm), %zu at the end: state-0 RMSE %.4f mm, max "
+        "%.3f mm, coverage %.4f, identity errors %llu; state 1: %llu RMSE %.3f mm, state 2: %llu "
+        "RMSE %.3f mm max %.2f, state 3: %llu; re-acquired %llu, mean delay %.2f frames, max "
+        "%llu\n",
         scenario_name(scenario), run.rest_vertices, run.mu, run.sigma, run.final_vertices,
-        s0.rmse_mm, s0.max_mm, run.score.coverage(), (unsigned long long)run.score.identity_errors);
+        s0.rmse_mm, s0.max_mm, run.score.coverage(), (unsigned long long)run.score.identity_errors,
+        (unsigned long long)s1.count, s1.rmse_mm, (unsigned long long)s2.count, s2.rmse_mm,
+        s2.max_mm, (unsigned long long)run.score.state[3].count,
+        (unsigned long long)run.score.reacquired, run.score.reacq_delay_mean(),
+        (unsigned long long)run.score.reacq_delay_max);
     return run;
 }
 
@@ -87,6 +98,22 @@ TEST(Tracker, BulgeFastAndFlexion) {
         EXPECT_EQ(r.score.identity_errors, 0u) << scenario_name(s);
         EXPECT_NEAR(r.mu, 20.0, 0.2) << scenario_name(s);
     }
+}
+
+// Core II's targets on the occlusion scenario: the fist passes in front of the arm (t = 0.5 to
+// 2.5 s), hiding patches in one view and in both.
+TEST(Tracker, OcclusionsKeepIdentitiesAndComeBack) {
+    const TrackRun r = track_scenario(Scenario::occlusion, 180);
+    EXPECT_LE(r.score.state[0].rmse_mm, 0.3);
+    EXPECT_LE(r.score.state[0].max_mm, 5.0);
+    EXPECT_GE(r.score.coverage(), 0.98);
+    EXPECT_EQ(r.score.identity_errors, 0u);
+    EXPECT_GT(r.score.state[1].count, 0u);
+    EXPECT_LE(r.score.state[1].rmse_mm, 1.5);
+    EXPECT_GT(r.score.state[2].count, 0u);
+    EXPECT_LE(r.score.state[2].rmse_mm, 2.5);
+    EXPECT_GT(r.score.reacquired, 0u);
+    EXPECT_LE(r.score.reacq_delay_mean(), 2.0);
 }
 
 // The rest pose of the default scene and its rest model.
@@ -134,6 +161,95 @@ TEST_F(TrackerAtRest, RejectsBadInput) {
     auto none = rest_model_from_images(blank, blank, calib_, 20, {}, {});
     ASSERT_FALSE(none.ok());
     EXPECT_NE(none.error().message.find("no fabric"), std::string::npos) << none.error().message;
+}
+
+}  // namespace
+}  // namespace skincap::core
+
+namespace skincap::core {
+namespace {
+
+// Gross errors injected into the fixes before triangulation, on a bulging arm: false matches (one
+// view's fix moved onto the diagonal neighbour, a corner of the same kind) and trackers latched
+// onto an occluder's edge (one view's fix moved 4 to 12 px). Flagged: not reported in state 0 in
+// that frame, or reported within 1 mm of the truth (the error did not reach the mesh).
+TEST(Tracker, ValidityCriterionFlagsGrossErrors) {
+    SceneConfig cfg;
+    cfg.scenario = Scenario::bulge;
+    cfg.seed = 3;
+    auto scene = SuitScene::create(cfg);
+    ASSERT_TRUE(scene.ok());
+    cv::Mat left, right;
+    scene->render(0, 0, 0, left);
+    scene->render(1, 0, 0, right);
+    auto rest = rest_model_from_images(left, right, scene->calibration(), 20, {}, {});
+    ASSERT_TRUE(rest.ok());
+    const auto topo = rest->topology;
+    std::mt19937_64 rng(17);
+    struct Injected {
+        uint64_t frame;
+        size_t vertex;
+    };
+    std::vector<Injected> injected;
+    TrackerParams prm;
+    prm.fault_injection = [&](uint64_t frame, int view, std::vector<XCornerFix>& fixes) {
+        if (frame < 2 || view != int(frame % 2))
+            return;
+        for (int k = 0; k < 4; ++k) {
+            const size_t i = std::uniform_int_distribution<size_t>(0, fixes.size() - 1)(rng);
+            if (!fixes[i].found)
+                continue;
+            if (k % 2 == 0) {
+                const int32_t a = topo->neighbours[i][0];
+                const int32_t d = a >= 0 ? topo->neighbours[size_t(a)][1] : -1;
+                if (d < 0 || !fixes[size_t(d)].found)
+                    continue;
+                fixes[i].corner.position_px = fixes[size_t(d)].corner.position_px;
+            } else {
+                const double r = std::uniform_real_distribution<double>(4, 12)(rng);
+                const double t = std::uniform_real_distribution<double>(0, 6.2832)(rng);
+                fixes[i].corner.position_px +=
+                    cv::Point2f(float(r * std::cos(t)), float(r * std::sin(t)));
+            }
+            injected.push_back({frame, i});
+        }
+    };
+    auto tracker = Tracker::create(*rest, scene->calibration(), prm);
+    ASSERT_TRUE(tracker.ok());
+    Scorer scorer;
+    MeshFrame mesh;
+    size_t flagged = 0, total = 0;
+    for (int f = 0; f < 60; ++f) {
+        const int64_t t = int64_t(f) * 1'000'000'000LL / 60;
+        if (f > 0) {
+            scene->render(0, t, uint64_t(f), left);
+            scene->render(1, t, uint64_t(f), right);
+        }
+        const size_t before = injected.size();
+        ASSERT_TRUE((*tracker)->track(left, right, uint64_t(f), t, mesh).ok());
+        const auto gt = scene->ground_truth(t);
+        if (f == 0) {
+            ASSERT_TRUE(scorer.begin(mesh, gt).ok());
+            continue;
+        }
+        std::map<std::pair<int, int>, cv::Point3d> truth;
+        for (const auto& g : gt)
+            truth[{g.u, g.v}] = g.pos_mm;
+        for (size_t q = before; q < injected.size(); ++q) {
+            const size_t i = injected[q].vertex;
+            const cv::Point2i tuv = scorer.to_truth(mesh.topology->grid_uv[i]);
+            auto it = truth.find({tuv.x, tuv.y});
+            if (it == truth.end())
+                continue;
+            ++total;
+            flagged += mesh.state[i] != VertexState::triangulated ||
+                       cv::norm(cv::Point3d(mesh.pos_mm[i]) - it->second) < 1.0;
+        }
+    }
+    std::printf("gross errors injected %zu, flagged %zu (%.2f %%)\n", total, flagged,
+                total ? 100.0 * double(flagged) / double(total) : 0.0);
+    ASSERT_GE(total, 100u);
+    EXPECT_GE(double(flagged), 0.99 * double(total));
 }
 
 }  // namespace

@@ -23,3 +23,7 @@ endfunction()
 
 skincap_fuzz(fuzz_ply SOURCES fuzz_ply.cpp LIBS skincap_core)
 skincap_fuzz(fuzz_take SOURCES fuzz_take.cpp LIBS skincap_core RUNS 20000)
+# Stream recordings (docs/stream-recording.md), read by `skincap recv --replay`.
+skincap_fuzz(fuzz_stream_recording SOURCES fuzz_stream_recording.cpp LIBS skincap_net)
+# Seeds: tests/net/wire_capture_writer corpus tests/fuzz/corpus/fuzz_wire (real datagrams).
+skincap_fuzz(fuzz_wire SOURCES fuzz_wire.cpp LIBS skincap_net)

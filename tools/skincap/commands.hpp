@@ -19,7 +19,9 @@ struct Command {
 // (Filled in as subcommands land.)
 Command register_calibrate(CLI::App& app);
 Command register_reconstruct(CLI::App& app);
+Command register_recv(CLI::App& app);
 Command register_score(CLI::App& app);
 Command register_sim(CLI::App& app);
+Command register_stream(CLI::App& app);
 
 }  // namespace skincap::tools

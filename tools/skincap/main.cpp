@@ -16,8 +16,10 @@ int main(int argc, char** argv) {
     std::vector<skincap::tools::Command> commands;
     commands.push_back(skincap::tools::register_calibrate(app));
     commands.push_back(skincap::tools::register_reconstruct(app));
+    commands.push_back(skincap::tools::register_recv(app));
     commands.push_back(skincap::tools::register_score(app));
     commands.push_back(skincap::tools::register_sim(app));
+    commands.push_back(skincap::tools::register_stream(app));
 
     try {
         app.parse(argc, argv);

@@ -37,6 +37,7 @@ struct FrameReport {
     std::array<uint32_t, kVertexStateCount> state_counts{};
     double edge_mean_mm = 0;   // mean 4-neighbour edge length of this frame's state-0 vertices [mm]
     double edge_sigma_mm = 0;  // its standard deviation [mm]
+    int32_t newton_iterations = 0;  // the most any one-view estimate (paper 6.3) took this frame
 };
 
 struct MeshFrame {

@@ -7,6 +7,7 @@
 
 #include <array>
 #include <cstdint>
+#include <unordered_map>
 #include <vector>
 
 #include "skincap/core/ground_truth.hpp"
@@ -34,6 +35,16 @@ struct ScoreSummary {
     uint64_t identity_vertices = 0;  // distinct vertices that ever had one
     uint64_t unmapped_vertices = 0;  // vertices whose (u,v) has no ground-truth corner
     int grid_transform = 0;          // 0..7: rotation k (0..3), +4 if reflected
+    // Re-acquisition (paper 6.5): a corner known to the model that comes back into both views
+    // after at least one frame out of one or both; its delay is the frames from the first frame
+    // it is visible in both views again to the first frame it is reported in state 0 (0: at once).
+    uint64_t reacquired = 0;       // episodes that ended in state 0
+    uint64_t reacq_pending = 0;    // episodes still waiting at the last frame scored
+    uint64_t reacq_abandoned = 0;  // hidden again before being reported in state 0
+    uint64_t reacq_delay_sum = 0, reacq_delay_max = 0;  // [frames], over `reacquired`
+    double reacq_delay_mean() const {
+        return reacquired ? double(reacq_delay_sum) / double(reacquired) : 0;
+    }
 };
 
 class Scorer {
@@ -51,6 +62,13 @@ class Scorer {
     ScoreSummary s_;
     std::array<double, kVertexStateCount> sum2_{}, sum_{};
     std::vector<uint8_t> had_identity_error_;
+    struct Episode {
+        bool seen_before = false;  // visible in both views at some earlier frame
+        bool hidden = false;       // out of both views since then (a re-acquisition is due)
+        bool waiting = false;      // visible again, not yet in state 0
+        uint64_t since = 0;        // frame it became visible again
+    };
+    std::unordered_map<int64_t, Episode> episodes_;  // by truth (u,v)
 };
 
 }  // namespace skincap::core

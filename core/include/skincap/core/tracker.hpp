@@ -6,13 +6,16 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <vector>
 
 #include <opencv2/core.hpp>
 
 #include "skincap/core/calibration.hpp"
+#include "skincap/core/hole_filling.hpp"
 #include "skincap/core/mesh.hpp"
+#include "skincap/core/one_view.hpp"
 #include "skincap/core/rest_model.hpp"
 #include "skincap/core/result.hpp"
 #include "skincap/core/xcorner.hpp"
@@ -40,6 +43,16 @@ struct TrackerParams {
     double max_edge_change_mm = 3.0;
     double max_epipolar_px = 2.0;  // a pair of fixes farther from epipolar geometry is rejected
     bool extend_lattice = true;    // join corners that come into view
+    // Occlusions (paper 6.3, 6.4): corners that fail the criterion are estimated from one view
+    // (state 1) or interpolated (state 2) instead of being reported lost.
+    bool estimate_occluded = true;
+    OneViewParams one_view;
+    FillMethod fill_method = FillMethod::tti;
+    // Tests only: called with each view's fixes (one per vertex, after the X-corner search) before
+    // triangulation, to inject false matches and trackers latched onto an occluder and count how
+    // many the validity criterion flags. Empty on the box.
+    std::function<void(uint64_t frame_index, int view, std::vector<XCornerFix>& fixes)>
+        fault_injection;
 };
 
 enum class TrackStage { refine = 0, triangulate = 1, validate = 2, extend = 3 };

@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# Core I's accuracy table: for each scenario, a simulated take (1456x1088, arm ~1 m away, 20 mm
+# squares, seed 3), reconstructed with the box's core code and scored against the simulator's
+# ground truth (state-0 RMSE and max error, coverage, identity errors, learned mu/sigma next to the
+# true square). Prints a Markdown table; the takes stay in the output folder for a look.
+#   scripts/accuracy.sh [FRAMES]        (default 240 frames: 4 s at 60 Hz)
+#   SKINCAP_ACCURACY_OUT  folder (default out/accuracy-<date>-<time>)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+frames=${1:-240}
+out=${SKINCAP_ACCURACY_OUT:-out/accuracy-$(date +%Y%m%d-%H%M%S)}
+skincap=build/host/tools/skincap
+[ -x "$skincap" ] || { cmake --preset host >/dev/null && cmake --build --preset host --target skincap; }
+mkdir -p "$out"
+echo "| scenario | frames | state-0 RMSE [mm] | max [mm] | coverage | identity errors | rest mu / sigma [mm] | true square [mm] |"
+echo "|---|---|---|---|---|---|---|---|"
+for s in rest bulge fast flexion; do
+  $skincap sim --scenario "$s" --frames "$frames" --seed 3 --out "$out/$s-take" >/dev/null
+  $skincap reconstruct --take "$out/$s-take" --out "$out/$s-mesh" >"$out/$s-reconstruct.log" 2>&1
+  $skincap score --take "$out/$s-take" --recon "$out/$s-mesh" >"$out/$s-score.txt" 2>/dev/null
+  python3 - "$s" "$frames" "$out/$s-score.txt" "$out/$s-mesh/rest_model.yml" "$out/$s-take/fabric.yml" <<'PY'
+import re, sys
+s, frames, score, rest, fabric = sys.argv[1:]
+t = open(score).read()
+row = re.search(r"^0 two views\s+(\d+)\s+([0-9.]+)\s+([0-9.]+)\s+([0-9.]+)", t, re.M)
+cov = re.search(r"^coverage: ([0-9.]+)", t, re.M)
+ide = re.search(r"^identity errors: (\d+)", t, re.M)
+r = open(rest).read()
+mu = float(re.search(r"mu_mm:\s*([-0-9.e+]+)", r).group(1))
+sg = float(re.search(r"sigma_mm:\s*([-0-9.e+]+)", r).group(1))
+sq = re.search(r"square_mm:\s*([-0-9.e+]+)", open(fabric).read())
+print(f"| {s} | {frames} | {float(row.group(2)):.4f} | {float(row.group(4)):.3f} | {cov.group(1)} | "
+      f"{ide.group(1)} | {mu:.3f} / {sg:.3f} | {float(sq.group(1)):g} |")
+PY
+done
