@@ -5,10 +5,14 @@
 // view.
 //   build/host/bench/bench_tracker
 //   valgrind --tool=callgrind --toggle-collect='skincap::core::Tracker::track*'
-//       build/host/bench/bench_tracker --benchmark_filter='CoreTrack.*iterations'
-// (instructions per frame: the collected Ir divided by the 24 frames of the pass)
+//       build/host/bench/bench_tracker --benchmark_filter='CoreTrackStereoFrame/iterations'
+//   valgrind --tool=callgrind --toggle-collect='*BM_OpenCVPipeline*'
+//       build/host/bench/bench_tracker --benchmark_filter='OpenCVPipeline/iterations'
+// (instructions per frame: the collected Ir divided by the 24 frames of the pass; the OpenCV
+// figure includes its one-off pairing of goodFeaturesToTrack's features, small next to 24 frames)
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
@@ -32,6 +36,9 @@ struct Data {
     StereoCalibration calib;
     std::vector<cv::Mat> left, right;
     RestModel rest;
+    // The same frames with a card in front of both cameras over 30 % of the corners (frames 1 on;
+    // frame 0 is the rest pose).
+    std::vector<cv::Mat> left_occ, right_occ;
 };
 
 const Data& data() {
@@ -64,17 +71,35 @@ const Data& data() {
             std::exit(1);
         }
         out->rest = std::move(*rest);
+        // The card: a band across the middle 30 % of the corners, by their x in each view.
+        std::vector<cv::Mat>* occ[2] = {&out->left_occ, &out->right_occ};
+        const std::vector<cv::Mat>* src[2] = {&out->left, &out->right};
+        for (int v = 0; v < 2; ++v) {
+            std::vector<float> xs;
+            for (const auto& p : out->rest.rest_px[size_t(v)])
+                xs.push_back(p.x);
+            std::sort(xs.begin(), xs.end());
+            const int x0 = int(xs[size_t(0.35 * double(xs.size()))]);
+            const int x1 = int(xs[size_t(0.65 * double(xs.size()))]);
+            for (int f = 0; f < kFrames; ++f) {
+                cv::Mat m = (*src[v])[size_t(f)].clone();
+                if (f > 0)
+                    m(cv::Rect(x0, 0, x1 - x0, m.rows)).setTo(cv::Scalar(128));
+                occ[v]->push_back(m);
+            }
+        }
         return out;
     }();
     return *d;
 }
 
-void BM_CoreTrackStereoFrame(benchmark::State& state) {
+void track_frames(benchmark::State& state, const std::vector<cv::Mat>& left,
+                  const std::vector<cv::Mat>& right) {
     const Data& d = data();
     std::unique_ptr<Tracker> tracker;
     MeshFrame mesh;
     int f = 0;
-    uint64_t state0 = 0, frames = 0;
+    uint64_t state0 = 0, estimated = 0, frames = 0;
     for (auto _ : state) {
         if (f == 0) {
             state.PauseTiming();
@@ -82,18 +107,31 @@ void BM_CoreTrackStereoFrame(benchmark::State& state) {
             tracker = std::move(created.value());
             state.ResumeTiming();
         }
-        if (!tracker->track(d.left[size_t(f)], d.right[size_t(f)], uint64_t(f), 0, mesh))
+        if (!tracker->track(left[size_t(f)], right[size_t(f)], uint64_t(f), 0, mesh))
             state.SkipWithError("track");
         state0 += mesh.report.state_counts[0];
+        estimated += mesh.report.state_counts[1] + mesh.report.state_counts[2];
         ++frames;
         f = (f + 1) % kFrames;
     }
     state.counters["corners"] = double(d.rest.topology->vertex_count());
     state.counters["state0_per_frame"] = double(state0) / double(frames);
+    state.counters["state12_per_frame"] = double(estimated) / double(frames);
+}
+
+void BM_CoreTrackStereoFrame(benchmark::State& state) {
+    track_frames(state, data().left, data().right);
 }
 BENCHMARK(BM_CoreTrackStereoFrame)->Unit(benchmark::kMillisecond);
 // One pass over the take (rest frame included), for callgrind: instructions per frame = Ir / 24.
 BENCHMARK(BM_CoreTrackStereoFrame)->Unit(benchmark::kMillisecond)->Iterations(kFrames);
+
+// A card over 30 % of the corners in both views (Core II: one-view estimates, hole filling and
+// re-acquisition attempts every frame).
+void BM_CoreTrackStereoFrameOccluded30(benchmark::State& state) {
+    track_frames(state, data().left_occ, data().right_occ);
+}
+BENCHMARK(BM_CoreTrackStereoFrameOccluded30)->Unit(benchmark::kMillisecond);
 
 // The plain OpenCV pipeline, on the same frames and the same corners (features found once by
 // goodFeaturesToTrack on frame 0, paired between the views through the rest model).
@@ -149,5 +187,6 @@ void BM_OpenCVPipeline(benchmark::State& state) {
     state.counters["corners"] = double(init[0].size());
 }
 BENCHMARK(BM_OpenCVPipeline)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_OpenCVPipeline)->Unit(benchmark::kMillisecond)->Iterations(kFrames);
 
 }  // namespace

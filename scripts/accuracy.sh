@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# Core I's accuracy table: for each scenario, a simulated take (1456x1088, arm ~1 m away, 20 mm
+# The accuracy table of Core I and II: for each scenario, a simulated take (1456x1088, arm ~1 m away, 20 mm
 # squares, seed 3), reconstructed with the box's core code and scored against the simulator's
-# ground truth (state-0 RMSE and max error, coverage, identity errors, learned mu/sigma next to the
-# true square). Prints a Markdown table; the takes stay in the output folder for a look.
+# ground truth (state-0 RMSE and max error, coverage, identity errors, states 1 and 2, the
+# re-acquisition delay, learned mu/sigma next to the true square). Prints a Markdown table; the takes stay in the output folder for a look.
 #   scripts/accuracy.sh [FRAMES]        (default 240 frames: 4 s at 60 Hz)
 #   SKINCAP_ACCURACY_OUT  folder (default out/accuracy-<date>-<time>)
 set -euo pipefail
@@ -12,9 +12,9 @@ out=${SKINCAP_ACCURACY_OUT:-out/accuracy-$(date +%Y%m%d-%H%M%S)}
 skincap=build/host/tools/skincap
 [ -x "$skincap" ] || { cmake --preset host >/dev/null && cmake --build --preset host --target skincap; }
 mkdir -p "$out"
-echo "| scenario | frames | state-0 RMSE [mm] | max [mm] | coverage | identity errors | rest mu / sigma [mm] | true square [mm] |"
-echo "|---|---|---|---|---|---|---|---|"
-for s in rest bulge fast flexion; do
+echo "| scenario | frames | state-0 RMSE [mm] | max [mm] | coverage | identity errors | state 1: n, RMSE [mm] | state 2: n, RMSE [mm] | re-acquired, mean delay [frames] | rest mu / sigma [mm] | true square [mm] |"
+echo "|---|---|---|---|---|---|---|---|---|---|---|"
+for s in rest bulge fast flexion occlusion; do
   $skincap sim --scenario "$s" --frames "$frames" --seed 3 --out "$out/$s-take" >/dev/null
   $skincap reconstruct --take "$out/$s-take" --out "$out/$s-mesh" >"$out/$s-reconstruct.log" 2>&1
   $skincap score --take "$out/$s-take" --recon "$out/$s-mesh" >"$out/$s-score.txt" 2>/dev/null
@@ -22,7 +22,12 @@ for s in rest bulge fast flexion; do
 import re, sys
 s, frames, score, rest, fabric = sys.argv[1:]
 t = open(score).read()
-row = re.search(r"^0 two views\s+(\d+)\s+([0-9.]+)\s+([0-9.]+)\s+([0-9.]+)", t, re.M)
+def state(k, name):
+    return re.search(rf"^{k} {name}\s+(\d+)\s+([0-9.]+)\s+([0-9.]+)\s+([0-9.]+)", t, re.M)
+row = state(0, "two views")
+s1 = state(1, "one view")
+s2 = state(2, "interpolated")
+rq = re.search(r"^re-acquisition: (\d+) corners back in state 0, mean delay ([0-9.]+)", t, re.M)
 cov = re.search(r"^coverage: ([0-9.]+)", t, re.M)
 ide = re.search(r"^identity errors: (\d+)", t, re.M)
 r = open(rest).read()
@@ -30,6 +35,7 @@ mu = float(re.search(r"mu_mm:\s*([-0-9.e+]+)", r).group(1))
 sg = float(re.search(r"sigma_mm:\s*([-0-9.e+]+)", r).group(1))
 sq = re.search(r"square_mm:\s*([-0-9.e+]+)", open(fabric).read())
 print(f"| {s} | {frames} | {float(row.group(2)):.4f} | {float(row.group(4)):.3f} | {cov.group(1)} | "
-      f"{ide.group(1)} | {mu:.3f} / {sg:.3f} | {float(sq.group(1)):g} |")
+      f"{ide.group(1)} | {s1.group(1)}, {float(s1.group(2)):.3f} | {s2.group(1)}, {float(s2.group(2)):.3f} | "
+      f"{rq.group(1)}, {float(rq.group(2)):.2f} | {mu:.3f} / {sg:.3f} | {float(sq.group(1)):g} |")
 PY
 done

@@ -128,6 +128,8 @@ void Scorer::add(const MeshFrame& f, const std::vector<GroundTruthCorner>& gt) {
         if (!both) {
             if (ep.waiting)
                 ++s_.reacq_abandoned, ep.waiting = false;
+            if (ep.seen_before && !ep.hidden)
+                ep.hidden_from = frame;
             ep.hidden = ep.seen_before;
             continue;
         }
@@ -135,6 +137,7 @@ void Scorer::add(const MeshFrame& f, const std::vector<GroundTruthCorner>& gt) {
             ep.hidden = false;
             ep.waiting = true;
             ep.since = frame;
+            ep.hidden_for = frame - ep.hidden_from;
         }
         ep.seen_before = true;
         if (ep.waiting && state0) {
@@ -142,6 +145,7 @@ void Scorer::add(const MeshFrame& f, const std::vector<GroundTruthCorner>& gt) {
             ++s_.reacquired;
             s_.reacq_delay_sum += d;
             s_.reacq_delay_max = std::max(s_.reacq_delay_max, d);
+            s_.reacq_longest_hidden = std::max(s_.reacq_longest_hidden, ep.hidden_for);
             ep.waiting = false;
         }
         ++s_.visible_known;

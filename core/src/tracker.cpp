@@ -49,6 +49,8 @@ const char* track_stage_name(TrackStage s) {
             return "triangulate";
         case TrackStage::validate:
             return "validate";
+        case TrackStage::occlusion:
+            return "occlusion";
         case TrackStage::extend:
             return "extend";
     }
@@ -578,6 +580,8 @@ Status Tracker::track(const cv::Mat& left, const cv::Mat& right, uint64_t frame_
                 m.px[size_t(v)][idx[q]] = at[q];
         }
     }
+
+    lap(TrackStage::occlusion);
 
     // 5. Update the state. A lost corner keeps its last position and has no motion; an estimated
     //    one moves with its estimate (its prediction for the next frame).

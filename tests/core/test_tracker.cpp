@@ -1,6 +1,7 @@
 // Tracking and reconstruction on rendered scenes, scored against the simulator's ground truth.
 #include "skincap/core/tracker.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -8,7 +9,9 @@
 #include <random>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
 
+#include "skincap/core/calibration.hpp"
 #include "skincap/core/rest_model.hpp"
 #include "skincap/core/scene.hpp"
 #include "skincap/core/scoring.hpp"
@@ -68,13 +71,14 @@ TrackRun track_scenario(Scenario scenario, int frames) {
         "%-9s rest %zu vertices (mu %.3f sigma %.3f mm), %zu at the end: state-0 RMSE %.4f mm, max "
         "%.3f mm, coverage %.4f, identity errors %llu; state 1: %llu RMSE %.3f mm, state 2: %llu "
         "RMSE %.3f mm max %.2f, state 3: %llu; re-acquired %llu, mean delay %.2f frames, max "
-        "%llu\n",
+        "%llu, longest absence %llu frames\n",
         scenario_name(scenario), run.rest_vertices, run.mu, run.sigma, run.final_vertices,
         s0.rmse_mm, s0.max_mm, run.score.coverage(), (unsigned long long)run.score.identity_errors,
         (unsigned long long)s1.count, s1.rmse_mm, (unsigned long long)s2.count, s2.rmse_mm,
         s2.max_mm, (unsigned long long)run.score.state[3].count,
         (unsigned long long)run.score.reacquired, run.score.reacq_delay_mean(),
-        (unsigned long long)run.score.reacq_delay_max);
+        (unsigned long long)run.score.reacq_delay_max,
+        (unsigned long long)run.score.reacq_longest_hidden);
     return run;
 }
 
@@ -114,6 +118,99 @@ TEST(Tracker, OcclusionsKeepIdentitiesAndComeBack) {
     EXPECT_LE(r.score.state[2].rmse_mm, 2.5);
     EXPECT_GT(r.score.reacquired, 0u);
     EXPECT_LE(r.score.reacq_delay_mean(), 2.0);
+}
+
+// A long occlusion: a card held in front of both cameras hides a patch of the bending arm for 40
+// frames (the image masked, the ground truth's visibility masked alike); the patch must come back
+// with the right identities, soon after it is visible again.
+TEST(Tracker, LongOcclusionComesBackWithItsIdentities) {
+    SceneConfig cfg;
+    cfg.scenario = Scenario::flexion;
+    cfg.seed = 3;
+    auto scene = SuitScene::create(cfg);
+    ASSERT_TRUE(scene.ok());
+    const StereoCalibration& calib = scene->calibration();
+    cv::Mat img[2];
+    scene->render(0, 0, 0, img[0]);
+    scene->render(1, 0, 0, img[1]);
+    auto rest = rest_model_from_images(img[0], img[1], calib, 20, {}, {});
+    ASSERT_TRUE(rest.ok());
+    // The card: in each view, the box around the 3x3 corners nearest the lattice's middle.
+    const auto gt0 = scene->ground_truth(0);
+    cv::Point3d mid(0, 0, 0);
+    for (const auto& p : rest->rest_pos_mm)
+        mid += cv::Point3d(p);
+    mid *= 1.0 / double(rest->rest_pos_mm.size());
+    std::vector<cv::Point3d> near;
+    for (const auto& p : rest->rest_pos_mm)
+        near.push_back(cv::Point3d(p));
+    std::sort(near.begin(), near.end(), [&](const cv::Point3d& a, const cv::Point3d& b) {
+        return cv::norm(a - mid) < cv::norm(b - mid);
+    });
+    near.resize(9);
+    cv::Rect card[2];
+    for (int v = 0; v < 2; ++v) {
+        std::vector<cv::Point2d> px;
+        project_points(calib, v, near, px);
+        std::vector<cv::Point2f> pf(px.begin(), px.end());
+        card[v] = cv::boundingRect(pf);
+        card[v] = cv::Rect(card[v].x - 12, card[v].y - 12, card[v].width + 24, card[v].height + 24);
+    }
+    constexpr int kFrom = 20, kTo = 60, kFrames = 100;  // hidden in frames [kFrom, kTo)
+    auto tracker = Tracker::create(*rest, calib, {});
+    ASSERT_TRUE(tracker.ok());
+    Scorer scorer;
+    MeshFrame mesh;
+    uint64_t hidden_vertex_frames = 0;
+    for (int f = 0; f < kFrames; ++f) {
+        const int64_t t = int64_t(f) * 1'000'000'000LL / 60;
+        const bool masked = f >= kFrom && f < kTo;
+        for (int v = 0; v < 2; ++v) {
+            if (f > 0)
+                scene->render(v, t, uint64_t(f), img[v]);
+            if (masked)
+                img[v](card[v] & cv::Rect(0, 0, img[v].cols, img[v].rows)).setTo(cv::Scalar(128));
+        }
+        ASSERT_TRUE((*tracker)->track(img[0], img[1], uint64_t(f), t, mesh).ok());
+        auto gt = scene->ground_truth(t);
+        if (masked) {
+            std::vector<cv::Point3d> pos;
+            for (const auto& g : gt)
+                pos.push_back(g.pos_mm);
+            for (int v = 0; v < 2; ++v) {
+                std::vector<cv::Point2d> px;
+                project_points(calib, v, pos, px);
+                // Hidden if the card covers the corner or the 8 px around it a detector needs.
+                const cv::Rect grown(card[v].x - 8, card[v].y - 8, card[v].width + 16,
+                                     card[v].height + 16);
+                for (size_t i = 0; i < gt.size(); ++i) {
+                    if (grown.contains(cv::Point(int(px[i].x), int(px[i].y))))
+                        (v == 0 ? gt[i].vis_left : gt[i].vis_right) = false;
+                }
+            }
+        }
+        if (f == 0) {
+            ASSERT_TRUE(scorer.begin(mesh, gt).ok());
+        } else {
+            scorer.add(mesh, gt);
+        }
+        if (masked)
+            hidden_vertex_frames += mesh.report.state_counts[2] + mesh.report.state_counts[3];
+    }
+    const ScoreSummary& s = scorer.summary();
+    std::printf(
+        "long occlusion: %llu vertex-frames hidden, state-2 RMSE %.3f mm (max %.2f); re-acquired "
+        "%llu, mean delay %.2f frames, max %llu, longest absence %llu frames; identity errors "
+        "%llu; coverage %.4f\n",
+        (unsigned long long)hidden_vertex_frames, s.state[2].rmse_mm, s.state[2].max_mm,
+        (unsigned long long)s.reacquired, s.reacq_delay_mean(),
+        (unsigned long long)s.reacq_delay_max, (unsigned long long)s.reacq_longest_hidden,
+        (unsigned long long)s.identity_errors, s.coverage());
+    EXPECT_GE(s.reacq_longest_hidden, 30u);
+    EXPECT_GE(s.reacquired, 9u);
+    EXPECT_LE(s.reacq_delay_mean(), 2.0);
+    EXPECT_EQ(s.identity_errors, 0u);
+    EXPECT_EQ(s.reacq_pending, 0u);
 }
 
 // The rest pose of the default scene and its rest model.

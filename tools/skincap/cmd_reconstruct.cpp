@@ -108,7 +108,8 @@ int run(const Args& a) {
         throw std::runtime_error(tracker.error().message);
 
     std::ofstream report(out / "report.csv");
-    report << "frame,vertices,state0,state1,state2,state3,edge_mean_mm,edge_sigma_mm";
+    report << "frame,vertices,state0,state1,state2,state3,edge_mean_mm,edge_sigma_mm,"
+              "newton_iterations";
     for (int s = 0; s < core::kTrackStages; ++s)
         report << "," << core::track_stage_name(core::TrackStage(s)) << "_ns";
     report << "\n";
@@ -135,7 +136,7 @@ int run(const Args& a) {
         report << i << "," << mesh.pos_mm.size();
         for (uint32_t c : r.state_counts)
             report << "," << c;
-        report << "," << r.edge_mean_mm << "," << r.edge_sigma_mm;
+        report << "," << r.edge_mean_mm << "," << r.edge_sigma_mm << "," << r.newton_iterations;
         for (int64_t t : stage)
             report << "," << t;
         report << "\n";

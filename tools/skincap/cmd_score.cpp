@@ -70,11 +70,11 @@ int run(const Args& a) {
         s.coverage(), (unsigned long long)s.visible_known_state0,
         (unsigned long long)s.visible_known);
     std::printf(
-        "re-acquisition: %llu corners back in state 0, mean delay %.2f frames, max %llu; %llu "
-        "hidden again first, %llu still waiting\n",
+        "re-acquisition: %llu corners back in state 0, mean delay %.2f frames, max %llu, longest "
+        "absence %llu frames; %llu hidden again first, %llu still waiting\n",
         (unsigned long long)s.reacquired, s.reacq_delay_mean(),
-        (unsigned long long)s.reacq_delay_max, (unsigned long long)s.reacq_abandoned,
-        (unsigned long long)s.reacq_pending);
+        (unsigned long long)s.reacq_delay_max, (unsigned long long)s.reacq_longest_hidden,
+        (unsigned long long)s.reacq_abandoned, (unsigned long long)s.reacq_pending);
     std::printf("identity errors: %llu vertex-frames, %llu vertices; unmapped vertices: %llu\n",
                 (unsigned long long)s.identity_errors, (unsigned long long)s.identity_vertices,
                 (unsigned long long)s.unmapped_vertices);

@@ -42,6 +42,7 @@ struct ScoreSummary {
     uint64_t reacq_pending = 0;    // episodes still waiting at the last frame scored
     uint64_t reacq_abandoned = 0;  // hidden again before being reported in state 0
     uint64_t reacq_delay_sum = 0, reacq_delay_max = 0;  // [frames], over `reacquired`
+    uint64_t reacq_longest_hidden = 0;  // [frames] the longest absence that ended in state 0
     double reacq_delay_mean() const {
         return reacquired ? double(reacq_delay_sum) / double(reacquired) : 0;
     }
@@ -67,6 +68,8 @@ class Scorer {
         bool hidden = false;       // out of both views since then (a re-acquisition is due)
         bool waiting = false;      // visible again, not yet in state 0
         uint64_t since = 0;        // frame it became visible again
+        uint64_t hidden_from = 0;  // first frame of the absence
+        uint64_t hidden_for = 0;   // length of the last absence [frames]
     };
     std::unordered_map<int64_t, Episode> episodes_;  // by truth (u,v)
 };

@@ -55,8 +55,8 @@ struct TrackerParams {
         fault_injection;
 };
 
-enum class TrackStage { refine = 0, triangulate = 1, validate = 2, extend = 3 };
-constexpr int kTrackStages = 4;
+enum class TrackStage { refine = 0, triangulate = 1, validate = 2, occlusion = 3, extend = 4 };
+constexpr int kTrackStages = 5;
 const char* track_stage_name(TrackStage s);
 
 class Tracker {
