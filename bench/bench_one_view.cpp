@@ -10,6 +10,7 @@
 
 #include <opencv2/calib3d.hpp>
 
+#include "../tests/core/test_rig.hpp"
 #include "skincap/core/one_view.hpp"
 
 namespace {
@@ -19,20 +20,6 @@ using namespace skincap::core;
 constexpr int kCols = 7, kRows = 9;
 int idx(int c, int r) {
     return r * kCols + c;
-}
-
-StereoCalibration rig() {
-    StereoCalibration c;
-    c.image_size = {1456, 1088};
-    c.M1 = cv::Matx33d(2400, 0, 728, 0, 2400, 544, 0, 0, 1);
-    c.M2 = cv::Matx33d(2410, 0, 720, 0, 2405, 550, 0, 0, 1);
-    c.D1 = (cv::Mat_<double>(1, 5) << -0.08, 0.05, 0.0005, -0.0003, 0.0);
-    c.D2 = (cv::Mat_<double>(1, 5) << -0.07, 0.04, -0.0004, 0.0002, 0.0);
-    cv::Mat R;
-    cv::Rodrigues(cv::Vec3d(0.01, -0.15, 0.005), R);
-    c.R = cv::Matx33d(R);
-    c.T_mm = cv::Vec3d(-150, 2, 10);
-    return c;
 }
 
 std::vector<cv::Point3d> grid(double stretch, double angle, cv::Point3d shift) {
@@ -51,7 +38,7 @@ std::vector<cv::Point3d> grid(double stretch, double angle, cv::Point3d shift) {
 OneViewProblem problem(int unknowns, bool diagonals) {
     // A w x h patch inside the grid's border: 1 = 1x1, 10 = 5x2, 30 = 5x6.
     const int w = unknowns == 1 ? 1 : 5, h = unknowns / w;
-    const StereoCalibration calib = rig();
+    const StereoCalibration calib = skincap::test::test_rig();
     const auto prev = grid(1.0, 0, {}), cur = grid(1.02, 0.02, {2, -1, 3});
     OneViewProblem p;
     std::vector<int> unknown_of(prev.size(), -1), fixed_of(prev.size(), -1);
@@ -121,7 +108,7 @@ BENCHMARK(BM_SolveOneView)
 
 void BM_RaysOf30(benchmark::State& state) {
     cv::setNumThreads(1);
-    const StereoCalibration calib = rig();
+    const StereoCalibration calib = skincap::test::test_rig();
     std::vector<cv::Point2f> px;
     for (int i = 0; i < 30; ++i)
         px.emplace_back(600.0f + 7.0f * static_cast<float>(i),
