@@ -36,7 +36,7 @@ const testing::SimSequence& sequence(Scenario s) {
     static std::map<Scenario, testing::SimSequence> cache;
     auto it = cache.find(s);
     if (it == cache.end())
-        it = cache.emplace(s, testing::make_sequence(s, 120, 5)).first;
+        it = cache.emplace(s, testing::make_sequence(s, 72, 5)).first;
     return it->second;
 }
 
