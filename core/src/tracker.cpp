@@ -124,6 +124,9 @@ struct Tracker::Impl {
     std::vector<cv::Point3d> Xe;
     std::vector<int> unknown_of, comp;
     std::vector<int8_t> ov_view;
+    std::vector<size_t> cand, stack, members, guide_idx;  // scratch of the occlusion stage
+    std::vector<cv::Point3d> guide_pts;
+    std::vector<cv::Point2f> guide_at;
     std::vector<cv::Point3f> fill_prev, fill_cur;
     std::vector<uint8_t> fill_prev_known, fill_cur_known, filled;
     HoleFiller filler;
@@ -568,16 +571,15 @@ Status Tracker::track(const cv::Mat& left, const cv::Mat& right, uint64_t frame_
         // Tracking guidance (6.5): where an estimated corner was not found, its image position is
         // the estimate's projection, so the search resumes where the corner will reappear.
         for (int v = 0; v < 2; ++v) {
-            std::vector<cv::Point3d> pts;
-            std::vector<size_t> idx;
+            m.guide_pts.clear();
+            m.guide_idx.clear();
             for (size_t i = 0; i < n; ++i) {
                 if ((m.est[i] == 1 || m.est[i] == 2) && !m.found[size_t(v)][i])
-                    pts.push_back(m.Xe[i]), idx.push_back(i);
+                    m.guide_pts.push_back(m.Xe[i]), m.guide_idx.push_back(i);
             }
-            std::vector<cv::Point2f> at;
-            m.project(v, pts, at);
-            for (size_t q = 0; q < idx.size(); ++q)
-                m.px[size_t(v)][idx[q]] = at[q];
+            m.project(v, m.guide_pts, m.guide_at);
+            for (size_t q = 0; q < m.guide_idx.size(); ++q)
+                m.px[size_t(v)][m.guide_idx[q]] = m.guide_at[q];
         }
     }
 
@@ -655,7 +657,7 @@ void Tracker::Impl::estimate_occluded(const MeshTopology& T, size_t n) {
     // Edge lengths of the last frame need both ends known then.
     auto last_len_ok = [&](size_t i, size_t j) { return prev_state[i] <= 2 && prev_state[j] <= 2; };
     ov_view.assign(n, -1);
-    std::vector<size_t> cand;
+    cand.clear();
     for (size_t i = 0; i < n; ++i) {
         if (est[i] == 0 || prev_state[i] > 2)
             continue;
@@ -712,7 +714,6 @@ void Tracker::Impl::estimate_occluded(const MeshTopology& T, size_t n) {
     // Connected groups of unknowns, each one problem.
     comp.assign(n, -1);
     int ncomp = 0;
-    std::vector<size_t> stack, members;
     for (size_t s0 : cand) {
         if (ov_view[s0] < 0 || comp[s0] >= 0)
             continue;
