@@ -1,7 +1,9 @@
 // Per-frame tracking and reconstruction (paper sections 5.2, 6, 6.2): every lattice corner is
 // predicted from its previous 3D motion, found again on its X-corner in both views (so tracking
-// never drifts), triangulated, and checked by the validity criterion. Corners that come into view
-// later join the lattice with their grid coordinates once they pass the edge statistics.
+// never drifts), triangulated, and checked by the validity criterion. Corners that fail are
+// estimated from the one view that still sees them (6.3, state 1) or interpolated from the lattice
+// (6.4, state 2); the estimates guide the search where they reappear (6.5). Corners that come into
+// view later join the lattice with their grid coordinates once they pass the edge statistics.
 #pragma once
 
 #include <array>
