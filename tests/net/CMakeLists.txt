@@ -7,8 +7,11 @@ skincap_test(test_net_wire SOURCES test_wire.cpp LIBS skincap_net LABELS heavy)
 add_executable(wire_capture_writer wire_capture_writer.cpp)
 target_link_libraries(wire_capture_writer PRIVATE skincap_net)
 skincap_component(wire_capture_writer)
+# A cross build runs the writer through its emulator (the script runs tshark, a host program).
+string(REPLACE ";" " " writer_emulator "${CMAKE_CROSSCOMPILING_EMULATOR}")
 add_test(NAME net_wire_dissector
-         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_wire_dissector.sh $<TARGET_FILE:wire_capture_writer>
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_wire_dissector.sh
+                 "${writer_emulator} $<TARGET_FILE:wire_capture_writer>"
                  ${PROJECT_SOURCE_DIR}/tools/wireshark/skincap.lua ${CMAKE_CURRENT_BINARY_DIR}/dissector)
 set_tests_properties(net_wire_dissector PROPERTIES SKIP_RETURN_CODE 77)
 

@@ -538,6 +538,9 @@ TEST(UdpTransport, MulticastOnLoopback) {
     po.transport.multicast_ttl = 0;  // never leaves the host
     po.encoder.max_payload_bytes = 600;
     auto pub = MeshPublisher::open(po, steady_ns);
+    // qemu-user does not emulate the multicast socket options (ENOPROTOOPT): the aarch64 run.
+    if (!pub.ok() && pub.error().message.find("Protocol not available") != std::string::npos)
+        GTEST_SKIP() << "multicast options not available here: " << pub.error().message;
     ASSERT_TRUE(pub.ok()) << pub.error().message;
     const auto frames = make_frames(5);
     for (const auto& f : frames)

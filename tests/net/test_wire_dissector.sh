@@ -1,7 +1,7 @@
 #!/bin/sh
 # tshark with tools/wireshark/skincap.lua reads a capture of real encoded datagrams (written by
 # wire_capture_writer) and must decode the header, metadata and announce fields exactly.
-#   test_wire_dissector.sh WRITER LUA_SCRIPT WORK_DIR
+#   test_wire_dissector.sh WRITER LUA_SCRIPT WORK_DIR   (WRITER: [emulator ...] program)
 set -eu
 writer=$1 lua=$2 dir=$3
 if ! command -v tshark >/dev/null 2>&1; then
@@ -9,7 +9,9 @@ if ! command -v tshark >/dev/null 2>&1; then
   exit 77
 fi
 mkdir -p "$dir"
-"$writer" pcap "$dir/wire.pcap" "$dir/expected.tsv"
+# Unquoted: WRITER may be an emulator command line followed by the program (a cross build).
+# shellcheck disable=SC2086
+$writer pcap "$dir/wire.pcap" "$dir/expected.tsv"
 ts() { tshark -r "$dir/wire.pcap" -X "lua_script:$lua" -T fields "$@" 2>"$dir/tshark.err"; }
 
 ts -e skincap.type -e skincap.stream_id -e skincap.frame_id -e skincap.fragment_index \

@@ -12,7 +12,11 @@ skincap_test(test_tools_reconstruct SOURCES test_reconstruct.cpp LIBS skincap_co
 target_compile_definitions(test_tools_reconstruct PRIVATE SKINCAP_BIN="$<TARGET_FILE:skincap>")
 add_dependencies(test_tools_reconstruct skincap)
 # Runs `skincap stream` and `skincap recv` concurrently over 127.0.0.1 and compares the PLY frames.
-skincap_test(test_tools_recv_stream SOURCES test_recv_stream.cpp
-             LIBS skincap_core nlohmann_json::nlohmann_json Threads::Threads)
-target_compile_definitions(test_tools_recv_stream PRIVATE SKINCAP_BIN="$<TARGET_FILE:skincap>")
-add_dependencies(test_tools_recv_stream skincap)
+# It starts the built programs itself, which a cross build can only do through the emulator: host
+# trees only.
+if(NOT CMAKE_CROSSCOMPILING)
+  skincap_test(test_tools_recv_stream SOURCES test_recv_stream.cpp
+               LIBS skincap_core nlohmann_json::nlohmann_json Threads::Threads)
+  target_compile_definitions(test_tools_recv_stream PRIVATE SKINCAP_BIN="$<TARGET_FILE:skincap>")
+  add_dependencies(test_tools_recv_stream skincap)
+endif()
