@@ -254,7 +254,7 @@ void held(const Sequence& seq, size_t si, Table& tab) {
                 }
                 pp = pos;
                 for (size_t i = 0; i < n; ++i)
-                    pk[i] = known[i] || filled[i];
+                    pk[i] = known[i] ? 1 : filled[i] ? 2 : 0;  // 2: a fill fed back
             }
         }
     }

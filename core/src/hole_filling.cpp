@@ -21,6 +21,9 @@ cv::Point3f point(const Eigen::Vector3d& v) {
 constexpr double kSor = 1.5;
 // A grid-edge frame needs its two tangents this far from parallel (sine of their angle).
 constexpr double kMinSine = 0.2;
+// tti: a local rotation larger than this between two frames is not skin turning (at 60 Hz that
+// is 1200 deg/s) but a frame built from a bad position; such a source turns nothing.
+constexpr double kMaxTurnRad = 20.0 * 3.14159265358979323846 / 180.0;
 
 // An orthonormal frame from a vertex's u and v tangents, symmetric in u and v (the bisectors of
 // the two directions, so a shear between the steps turns neither tangent preferentially).
@@ -176,7 +179,14 @@ Result<size_t> HoleFiller::fill(const MeshTopology& topo, FillMethod method,
         rot_.resize(n);
     }
     // tti: vertex j's local rotation t-1 -> t from its grid-edge frames. Each tangent uses the
-    // same neighbours at both steps (central difference where both exist, else one-sided).
+    // same neighbours at both steps (central difference where both exist, else one-sided), and
+    // only measured ones (known value 1 at both steps): a frame built from fills or one-view
+    // estimates turns the hole by their errors, which grow ring after ring (on the occlusion
+    // scenario, state-2 RMSE 2.3 mm with them, 0.3 mm without). A filled vertex carries the
+    // rotation it was filled with instead (set below), so deep rings turn as the hole's edge does.
+    auto measured = [&](int32_t j) {
+        return j >= 0 && cur_known[size_t(j)] == 1 && prev_known[size_t(j)] == 1;
+    };
     auto rotation = [&](int32_t jj) -> const Eigen::Matrix3d* {
         const size_t j = size_t(jj);
         if (rot_state_[j] == 0) {
@@ -186,7 +196,7 @@ Result<size_t> HoleFiller::fill(const MeshTopology& topo, FillMethod method,
             for (int axis = 0; axis < 2 && ok; ++axis) {
                 const int32_t a = topo.neighbours[j][size_t(axis)];      // +u or +v
                 const int32_t b = topo.neighbours[j][size_t(axis + 2)];  // -u or -v
-                const bool ua = usable(a), ub = usable(b);
+                const bool ua = measured(a), ub = measured(b);
                 const int32_t hi = ua ? a : jj, lo = ub ? b : jj;
                 ok = ua || ub;
                 if (ok) {
@@ -197,7 +207,8 @@ Result<size_t> HoleFiller::fill(const MeshTopology& topo, FillMethod method,
             Eigen::Matrix3d f0, f1;
             if (ok && edge_frame(t[0][0], t[1][0], f0) && edge_frame(t[0][1], t[1][1], f1)) {
                 rot_[j] = f1 * f0.transpose();
-                rot_state_[j] = 1;
+                if (Eigen::AngleAxisd(rot_[j]).angle() <= kMaxTurnRad)
+                    rot_state_[j] = 1;
             }
         }
         return rot_state_[j] == 1 ? &rot_[j] : nullptr;
@@ -227,8 +238,11 @@ Result<size_t> HoleFiller::fill(const MeshTopology& topo, FillMethod method,
                         qsum += q;
                     }
                     // No valid frame around (a thin strip): atd's unturned offsets.
-                    if (qsum.norm() > 1e-9)
+                    if (qsum.norm() > 1e-9) {
                         rot = Eigen::Quaterniond(qsum.normalized()).toRotationMatrix();
+                        rot_[i] = rot;
+                        rot_state_[i] = 1;
+                    }
                 }
                 Eigen::Vector3d sum = Eigen::Vector3d::Zero();
                 int m = 0;

@@ -37,6 +37,7 @@ struct Work {
     int n = 0;
     std::vector<Eigen::Vector3d> origin, dir, fixed;
     const std::vector<OneViewEdge>* edges = nullptr;
+    const std::vector<OneViewBend>* bends = nullptr;
 
     Eigen::Vector3d point(const Eigen::VectorXd& m, int i) const {
         return origin[i] + m[i] * dir[i];
@@ -52,7 +53,17 @@ struct Work {
             const double r = (point(m, e.a) - other(m, e)).norm() - e.length_mm;
             F += r * r;
         }
+        for (const OneViewBend& b : *bends)
+            F += b.weight * b.weight * bend_residual(m, b).squaredNorm();
         return 0.5 * F;
+    }
+
+    Eigen::Vector3d end(const Eigen::VectorXd& m, const OneViewBend& b, int k) const {
+        return b.fixed[k] ? fixed[b.idx[k]] : point(m, b.idx[k]);
+    }
+    Eigen::Vector3d bend_residual(const Eigen::VectorXd& m, const OneViewBend& b) const {
+        return end(m, b, 0) - 2.0 * end(m, b, 1) + end(m, b, 2) -
+               Eigen::Vector3d(b.target_mm[0], b.target_mm[1], b.target_mm[2]);
     }
 
     // Gradient and exact Hessian of F. Per edge, with D = Q_a - Q_b, len = |D|, u = D / len,
@@ -80,6 +91,23 @@ struct Work {
                 const double ab = ja * jb - r * (dir[e.a].dot(dir[e.b]) + ja * jb) / len;
                 H(e.a, e.b) += ab;
                 H(e.b, e.a) += ab;
+            }
+        }
+        // Bends are linear in the depths: residual r, dr/dm_k = c_k d_k (c = 1, -2, 1), so
+        // g += w^2 J^T r and H += w^2 J^T J exactly.
+        constexpr double coef[3] = {1.0, -2.0, 1.0};
+        for (const OneViewBend& b : *bends) {
+            const Eigen::Vector3d r = bend_residual(m, b);
+            const double w2 = b.weight * b.weight;
+            for (int k = 0; k < 3; ++k) {
+                if (b.fixed[k])
+                    continue;
+                const Eigen::Vector3d jk = coef[k] * dir[b.idx[k]];
+                g[b.idx[k]] += w2 * jk.dot(r);
+                for (int l = 0; l < 3; ++l) {
+                    if (!b.fixed[l])
+                        H(b.idx[k], b.idx[l]) += w2 * jk.dot(coef[l] * dir[b.idx[l]]);
+                }
             }
         }
     }
@@ -117,6 +145,20 @@ Status validate(const OneViewProblem& p) {
         ++degree[e.a];
         if (!e.b_fixed)
             ++degree[e.b];
+    }
+    for (size_t k = 0; k < p.bends.size(); ++k) {
+        const OneViewBend& b = p.bends[k];
+        const std::string name = "bend " + std::to_string(k);
+        bool any_unknown = false;
+        for (int q = 0; q < 3; ++q) {
+            if (b.idx[q] < 0 || b.idx[q] >= (b.fixed[q] ? nf : n))
+                return bad(name + ": end " + std::to_string(q) + " out of range");
+            any_unknown = any_unknown || !b.fixed[q];
+        }
+        if (!any_unknown)
+            return bad(name + ": has no unknown");
+        if (!finite3(b.target_mm) || !std::isfinite(b.weight) || !(b.weight >= 0))
+            return bad(name + ": target or weight not finite (weight must be >= 0)");
     }
     for (int i = 0; i < n; ++i)
         if (degree[i] < 2)
@@ -181,6 +223,7 @@ Result<OneViewSolution> solve_one_view(const OneViewProblem& problem, const OneV
     Work w;
     w.n = n;
     w.edges = &problem.edges;
+    w.bends = &problem.bends;
     w.origin.resize(n);
     w.dir.resize(n);
     std::vector<double> scale(n);  // |dir|: lambda = m / |dir|

@@ -649,10 +649,13 @@ Status Tracker::track(const cv::Mat& left, const cv::Mat& right, uint64_t frame_
 
 // One view (paper 6.3): a corner that failed but was found in a view lies on that view's ray; its
 // depth, jointly with the other such corners it shares edges with, keeps its edges at their
-// lengths of the last frame (triangle pose estimation, Newton). Found in both views but failed,
-// the view is chosen by the criterion: each view's estimate from the valid neighbours alone, the
-// one whose edges fit. Then (6.4) corners hidden in both views, or whose estimate failed, are
-// interpolated from the lattice around them; a corner with no known corner around stays lost.
+// lengths of the last frame (triangle pose estimation, Newton) and, beyond the paper, its grid
+// lines' second differences (OneViewBend: the lengths alone leave the depth of a patch facing the
+// camera free, which on a 240-frame take left one-view errors of 10 mm). Found in both views but
+// failed, the view is chosen by the criterion: each view's estimate from the valid neighbours
+// alone, the one whose edges fit. Then (6.4) corners hidden in both views, or whose estimate
+// failed, are interpolated from the lattice around them; a corner with no known corner around stays
+// lost.
 void Tracker::Impl::estimate_occluded(const MeshTopology& T, size_t n) {
     // Edge lengths of the last frame need both ends known then.
     auto last_len_ok = [&](size_t i, size_t j) { return prev_state[i] <= 2 && prev_state[j] <= 2; };
@@ -760,6 +763,50 @@ void Tracker::Impl::estimate_occluded(const MeshTopology& T, size_t n) {
                 }
             }
         }
+        // Bends: every three consecutive corners of a grid line that touch this group, each
+        // fixed or in the group and all known last frame; added once, by its first member.
+        auto in_group = [&](int32_t j) { return j >= 0 && comp[size_t(j)] == comp[members[0]]; };
+        auto usable = [&](int32_t j) {
+            return j >= 0 && prev_state[size_t(j)] <= 2 && (est[size_t(j)] == 0 || in_group(j));
+        };
+        if (prm.one_view_bend_weight > 0) {
+            for (size_t i : members) {
+                for (int axis = 0; axis < 2; ++axis) {
+                    const int32_t fwd = T.neighbours[i][size_t(axis)];
+                    const int32_t back = T.neighbours[i][size_t(axis + 2)];
+                    // The triples (back2, back, i), (back, i, fwd), (i, fwd, fwd2).
+                    const int32_t back2 =
+                        back >= 0 ? T.neighbours[size_t(back)][size_t(axis + 2)] : -1;
+                    const int32_t fwd2 = fwd >= 0 ? T.neighbours[size_t(fwd)][size_t(axis)] : -1;
+                    const std::array<std::array<int32_t, 3>, 3> triples{{{back2, back, int32_t(i)},
+                                                                         {back, int32_t(i), fwd},
+                                                                         {int32_t(i), fwd, fwd2}}};
+                    for (const auto& t : triples) {
+                        if (!usable(t[0]) || !usable(t[1]) || !usable(t[2]))
+                            continue;
+                        const int32_t first = in_group(t[0]) ? t[0] : in_group(t[1]) ? t[1] : t[2];
+                        if (size_t(first) != i)
+                            continue;
+                        OneViewBend b;
+                        b.weight = prm.one_view_bend_weight;
+                        const cv::Point3d tgt =
+                            X1[size_t(t[0])] - 2.0 * X1[size_t(t[1])] + X1[size_t(t[2])];
+                        b.target_mm = cv::Vec3d(tgt.x, tgt.y, tgt.z);
+                        for (int q = 0; q < 3; ++q) {
+                            const size_t j = size_t(t[size_t(q)]);
+                            b.fixed[q] = !in_group(int32_t(j));
+                            if (b.fixed[q]) {
+                                pb.fixed_mm.push_back(Xe[j]);
+                                b.idx[q] = int(pb.fixed_mm.size() - 1);
+                            } else {
+                                b.idx[q] = unknown_of[j];
+                            }
+                        }
+                        pb.bends.push_back(b);
+                    }
+                }
+            }
+        }
         auto sol = solve_one_view(pb, prm.one_view);
         if (!sol)
             continue;
@@ -782,9 +829,9 @@ void Tracker::Impl::estimate_occluded(const MeshTopology& T, size_t n) {
     size_t holes = 0;
     for (size_t i = 0; i < n; ++i) {
         fill_prev[i] = cv::Point3f(X1[i]);
-        fill_prev_known[i] = prev_state[i] <= 2;
+        fill_prev_known[i] = prev_state[i] <= 1 ? 1 : prev_state[i] == 2 ? 2 : 0;
         fill_cur[i] = cv::Point3f(Xe[i]);
-        fill_cur_known[i] = est[i] <= 1;
+        fill_cur_known[i] = est[i] == 0 ? 1 : est[i] == 1 ? 2 : 0;
         holes += est[i] > 1;
     }
     if (holes == 0)

@@ -66,7 +66,7 @@ struct Built {
 Built build(const StereoCalibration& calib, int view, const std::vector<cv::Point3d>& prev,
             const std::vector<cv::Point3d>& cur, const std::vector<int>& hidden,
             bool diagonals = false, double px_sigma = 0, double fixed_sigma_mm = 0,
-            uint64_t seed = 1) {
+            uint64_t seed = 1, double bend_weight = 0) {
     std::mt19937_64 rng(seed);
     std::normal_distribution<double> px_noise(0, px_sigma > 0 ? px_sigma : 1);
     std::normal_distribution<double> mm_noise(0, fixed_sigma_mm > 0 ? fixed_sigma_mm : 1);
@@ -115,6 +115,41 @@ Built build(const StereoCalibration& calib, int view, const std::vector<cv::Poin
                 add(idx(c + 1, r), idx(c, r + 1));
             }
         }
+    // Bends: every three consecutive vertices of a row or column with one hidden or more, the
+    // target their second difference in the previous frame.
+    auto bend = [&](int a, int m, int c) {
+        const int t[3] = {a, m, c};
+        if (unknown_of[a] < 0 && unknown_of[m] < 0 && unknown_of[c] < 0)
+            return;
+        OneViewBend bd;
+        bd.weight = bend_weight;
+        const cv::Point3d tgt = prev[a] - 2.0 * prev[m] + prev[c];
+        bd.target_mm = cv::Vec3d(tgt.x, tgt.y, tgt.z);
+        for (int q = 0; q < 3; ++q) {
+            bd.fixed[q] = unknown_of[t[q]] < 0;
+            if (!bd.fixed[q]) {
+                bd.idx[q] = unknown_of[t[q]];
+                continue;
+            }
+            if (fixed_of[t[q]] < 0) {
+                fixed_of[t[q]] = static_cast<int>(b.problem.fixed_mm.size());
+                cv::Point3d p = cur[t[q]];
+                if (fixed_sigma_mm > 0)
+                    p += cv::Point3d(mm_noise(rng), mm_noise(rng), mm_noise(rng));
+                b.problem.fixed_mm.push_back(p);
+            }
+            bd.idx[q] = fixed_of[t[q]];
+        }
+        b.problem.bends.push_back(bd);
+    };
+    if (bend_weight > 0)
+        for (int r = 0; r < kRows; ++r)
+            for (int c = 0; c < kCols; ++c) {
+                if (c + 2 < kCols)
+                    bend(idx(c, r), idx(c + 1, r), idx(c + 2, r));
+                if (r + 2 < kRows)
+                    bend(idx(c, r), idx(c, r + 1), idx(c, r + 2));
+            }
     return b;
 }
 
@@ -216,7 +251,8 @@ struct Stats {
 // radius changes by up to the same fraction, a rigid motion of up to ~2 degrees and 4 mm, and a
 // random hidden point or patch seen in a random view.
 Stats random_trials(double max_stretch, bool diagonals, double px_sigma, double fixed_sigma_mm,
-                    bool patches, uint64_t seed, const OneViewParams& params = {}) {
+                    bool patches, uint64_t seed, const OneViewParams& params = {},
+                    double bend_weight = 0) {
     const StereoCalibration c = test_rig();
     std::mt19937_64 rng(seed);
     std::uniform_real_distribution<double> unit(-1, 1);
@@ -239,7 +275,7 @@ Stats random_trials(double max_stretch, bool diagonals, double px_sigma, double 
             hidden = {idx(static_cast<int>(rng() % kCols), static_cast<int>(rng() % kRows))};
         }
         const Built b = build(c, view, prev, cur, hidden, diagonals, px_sigma, fixed_sigma_mm,
-                              seed * 1000 + static_cast<uint64_t>(trial));
+                              seed * 1000 + static_cast<uint64_t>(trial), bend_weight);
         auto s = solve_one_view(b.problem, params);
         EXPECT_TRUE(s.ok()) << s.error().message;
         if (s.ok())
@@ -305,6 +341,44 @@ TEST(OneView, ImageNoiseOnTheRays) {
         EXPECT_LT(s->mean_mm(), 0.5);
         EXPECT_LT(s->worst_mm, 2.5);
     }
+}
+
+// The bending terms (OneViewBend, the tracker's default) against the paper's edges alone, on the
+// same seeded trials: where the surface faces the camera the lengths leave the depth free to first
+// order, the second differences do not.
+TEST(OneView, BendsPinTheDepthTheLengthsLeaveFree) {
+    const Stats edges = random_trials(0.05, false, 0.3, 0.1, true, 15);
+    edges.print("5% stretch + noise, patches, edges only");
+    const Stats bends = random_trials(0.05, false, 0.3, 0.1, true, 15, {}, 0.3);
+    bends.print("5% stretch + noise, patches, edges + bends");
+    EXPECT_EQ(bends.not_converged, 0);
+    EXPECT_LE(bends.max_iterations, 10);
+    EXPECT_LT(bends.mean_mm(), 0.5 * edges.mean_mm());
+    EXPECT_LT(bends.worst_mm, 0.5 * edges.worst_mm);
+}
+
+TEST(OneView, RejectsBadBends) {
+    OneViewProblem p;
+    p.unknowns.push_back({ViewRay{{0, 0, 0}, {0, 0, 1}}, 1000});
+    p.fixed_mm = {{-20, 0, 1000}, {20, 0, 1000}};
+    p.edges = {{0, 0, true, 20}, {0, 1, true, 20}};
+    OneViewBend b;
+    b.idx[0] = 0, b.idx[1] = 0, b.idx[2] = 1;
+    b.fixed[0] = true, b.fixed[2] = true;
+    p.bends = {b};
+    ASSERT_TRUE(solve_one_view(p).ok());
+    p.bends[0].idx[2] = 2;  // no such fixed point
+    auto r = solve_one_view(p);
+    ASSERT_FALSE(r.ok());
+    EXPECT_NE(r.error().message.find("bend 0"), std::string::npos) << r.error().message;
+    p.bends[0].idx[2] = 1;
+    p.bends[0].fixed[1] = true;  // nothing left to solve for
+    r = solve_one_view(p);
+    ASSERT_FALSE(r.ok());
+    EXPECT_NE(r.error().message.find("no unknown"), std::string::npos) << r.error().message;
+    p.bends[0].fixed[1] = false;
+    p.bends[0].weight = std::nan("");
+    EXPECT_FALSE(solve_one_view(p).ok());
 }
 
 TEST(OneView, LeavesASaddleAlongItsNegativeCurvature) {

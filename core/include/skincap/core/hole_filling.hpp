@@ -34,14 +34,16 @@ Result<FillMethod> fill_method_from_name(std::string_view name);  // the inverse
 // runs every frame).
 class HoleFiller {
   public:
-    // prev_mm: positions at t-1, valid where prev_known; cur_mm: positions at t, valid where
-    // cur_known. Writes a position into cur_mm for every !cur_known vertex connected to a known
-    // one through the 4-neighbours, and marks it in filled (resized to the vertex count; 1 =
-    // filled). Vertices with no known vertex in their connected hole stay as they were, unmarked
-    // (state 3 for the caller). atd and tti need the vertex's t-1 position: a hidden vertex
-    // without one gets the mean of its available neighbours. Returns
-    // how many were filled; an error (and cur_mm untouched) if a size or a neighbour index is
-    // wrong.
+    // prev_mm: positions at t-1, valid where prev_known (1 measured, 2 itself a fill at t-1: tti
+    // then uses it as an offset but builds no rotation from it, since a fill's error would turn the
+    // hole); cur_mm: positions at t, valid where cur_known (1 measured, 2 estimated, e.g. from
+    // one view: a source position, but no rotation either, for the same reason). Writes a position
+    // into cur_mm for every !cur_known vertex connected to a known one through the 4-neighbours,
+    // and marks it in filled (resized to the vertex count; 1 = filled). Vertices with no known
+    // vertex in their connected hole stay as they were, unmarked (state 3 for the caller). atd and
+    // tti need the vertex's t-1 position: a hidden vertex without one gets the mean of its
+    // available neighbours. Returns how many were filled; an error (and cur_mm untouched) if a size
+    // or a neighbour index is wrong.
     Result<size_t> fill(const MeshTopology& topo, FillMethod method,
                         const std::vector<cv::Point3f>& prev_mm,
                         const std::vector<uint8_t>& prev_known, std::vector<cv::Point3f>& cur_mm,

@@ -21,6 +21,10 @@
 // its length barely depends on the depth, so a length error dL moves the depth by
 // dL / cos(edge, ray), up to sqrt(2 L dL); where all of a corner's edges are square to its ray the
 // minimum is singular and Newton converges linearly (by 2/3 a step) instead of quadratically.
+// Beyond the paper, OneViewBend terms keep each grid line's second difference near its last
+// value; they are linear in the depths and fix exactly that free direction (test_one_view: 5 %
+// stretch with image noise, mean error 1.37 -> 0.54 mm at the tracker's weight 0.3). The tracker
+// adds them by default.
 #pragma once
 
 #include <vector>
@@ -65,10 +69,24 @@ struct OneViewEdge {
 // neighbours or more). One edge leaves the depth undetermined (a sphere cuts a ray twice, or a
 // single point of two unknowns slides): solve_one_view() rejects it, naming the unknown; the caller
 // leaves such a corner to hole filling (section 6.4) and solves the rest.
+// Bending (not in the paper): three consecutive corners a, b, c of a grid line keep their second
+// difference X_a - 2 X_b + X_c near its value of the previous frame (the fabric's curvature
+// changes little in a frame). Where the surface faces the camera, the edge lengths leave a depth
+// free to first order (see Limit above); this residual is linear in the depths and pins them, and
+// it costs weight^2 |X_a - 2 X_b + X_c - target|^2. Each end refers to an unknown or, with
+// fixed[k], to fixed_mm.
+struct OneViewBend {
+    int idx[3] = {0, 0, 0};  // a, b (the middle), c
+    bool fixed[3] = {false, false, false};
+    cv::Vec3d target_mm;  // X_a - 2 X_b + X_c in the previous frame [mm]
+    double weight = 1.0;  // relative to an edge's residual (both in mm); the tracker uses 0.3
+};
+
 struct OneViewProblem {
     std::vector<OneViewUnknown> unknowns;
     std::vector<cv::Point3d> fixed_mm;  // triangulated corners, left-camera frame [mm]
     std::vector<OneViewEdge> edges;     // each pair once
+    std::vector<OneViewBend> bends;     // optional; each needs at least one unknown
 };
 
 struct OneViewParams {
@@ -86,7 +104,7 @@ struct OneViewSolution {
     // depths are then the best found (lowest f), but the caller should not trust them.
     bool converged = false;
     double rms_residual_mm = 0;  // sqrt(f / edges) at the solution [mm]
-    double max_residual_mm = 0;  // largest | |Q_a - Q_b| - d_ab | [mm]
+    double max_residual_mm = 0;  // largest | |Q_a - Q_b| - d_ab | [mm] (edges only)
 };
 
 // Errors (invalid_argument, naming the unknown, edge or fixed point): non-finite or zero ray,

@@ -49,6 +49,9 @@ struct TrackerParams {
     // (state 1) or interpolated (state 2) instead of being reported lost.
     bool estimate_occluded = true;
     OneViewParams one_view;
+    // Weight of the one-view bending terms (OneViewBend) against the edge lengths; 0 solves the
+    // paper's edge-only problem.
+    double one_view_bend_weight = 0.3;
     FillMethod fill_method = FillMethod::tti;
     // Tests only: called with each view's fixes (one per vertex, after the X-corner search) before
     // triangulation, to inject false matches and trackers latched onto an occluder and count how
