@@ -30,6 +30,7 @@ if(SKINCAP_FUZZ)
   enable_testing()
   add_subdirectory(core)
   add_subdirectory(net)
+  add_subdirectory(firmware)  # its configuration parser only
   add_subdirectory(tests/fuzz)
   return()
 endif()

@@ -22,6 +22,11 @@ add_library(skincap_core STATIC
   src/stereo_calibration.cpp
   src/xcorner.cpp
   src/one_view.cpp
+  src/rig.cpp
+  src/joints.cpp
+  src/subdivision.cpp
+  src/export.cpp
+  src/sequence.cpp
 )
 target_include_directories(skincap_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(skincap_core PUBLIC Eigen3::Eigen ${SKINCAP_OPENCV_LIBS})

@@ -1,23 +1,66 @@
 #!/usr/bin/env bash
-# README's main command: installs what is missing, builds, runs the simulated capture of a take
-# (scene -> sim trigger and cameras -> the box's pairing code -> take writer), reconstructs it offline
-# with the box's core code (PLY mesh frames and overlay pictures) and scores it against the
-# simulator's ground truth, then prints where everything is.
-#   SKINCAP_DEMO_OUT  folder for the results (default out/demo-<date>-<time>)
-#   SKINCAP_DEMO_FRAMES  frames to capture (default 120: 2 s at 60 Hz)
+# README's main command: installs what is missing, builds, starts skincapd in simulation (sim
+# trigger and sim cameras rendering the occlusion scenario, then the box's own pairing, core and
+# publisher) streaming over loopback to `skincap recv` for a bounded number of frames, and prints
+# the end-to-end figures: frames captured, paired, reconstructed, published and received, loss,
+# latency, and accuracy against the simulator's ground truth. The received PLY frames and the raw
+# take skincapd recorded stay in the folder it prints.
+#   SKINCAP_DEMO_OUT     folder for the results (default out/demo-<date>-<time>)
+#   SKINCAP_DEMO_FRAMES  trigger pulses (default 600: 10 s at 60 Hz)
+#   SKINCAP_DEMO_PORT    UDP port on 127.0.0.1 (default 9870)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/install-deps.sh
 cmake --preset host >/dev/null
-cmake --build --preset host --target skincap
+cmake --build --preset host --target skincapd skincap
 out=${SKINCAP_DEMO_OUT:-out/demo-$(date +%Y%m%d-%H%M%S)}
-frames=${SKINCAP_DEMO_FRAMES:-120}
+frames=${SKINCAP_DEMO_FRAMES:-600}
+port=${SKINCAP_DEMO_PORT:-9870}
 mkdir -p "$out"
-skincap=build/host/tools/skincap
-$skincap sim --scenario occlusion --frames "$frames" --seed 1 --out "$out/take"
-$skincap reconstruct --take "$out/take" --out "$out/mesh" --overlay "$out/overlay"
-$skincap score --take "$out/take" --recon "$out/mesh"
-out_abs=$(cd "$out" && pwd)
-echo "demo: take with ground truth   $out_abs/take"
-echo "demo: PLY mesh frames           $out_abs/mesh"
-echo "demo: tracked corners drawn     $out_abs/overlay"
+out=$(cd "$out" && pwd)
+bin=build/host
+cat >"$out/skincapd.yml" <<YML
+backend: sim
+sim: {scenario: occlusion, seed: 3, prerender_frames: 120}
+stream: {destination: '127.0.0.1:$port'}
+state_dir: '$out/state'
+record_dir: '$out/takes'
+health_period_ms: 2000
+YML
+# recv runs until skincapd has ended (then SIGTERM); --seconds only bounds a run that hangs.
+$bin/tools/skincap recv --listen "127.0.0.1:$port" --out "$out/received" \
+  --seconds $((frames / 60 + 300)) >"$out/recv.log" 2>&1 &
+recv_pid=$!
+trap 'kill $recv_pid 2>/dev/null || true' EXIT
+sleep 0.5
+$bin/firmware/skincapd --config "$out/skincapd.yml" --frames "$frames" --summary "$out/skincapd-summary.yml"
+sleep 0.5  # the last datagrams in flight
+kill -TERM $recv_pid
+wait $recv_pid || { echo "demo: skincap recv failed:"; cat "$out/recv.log"; exit 1; }
+trap - EXIT
+/usr/bin/python3 - "$out" <<'PY'
+import json, sys, yaml
+out = sys.argv[1]
+d = yaml.safe_load(open(f"{out}/skincapd-summary.yml"))
+r = json.load(open(f"{out}/received/summary.json"))
+fr, lat = r["frames"], r.get("latency_ms", {})
+print("demo: end to end (skincapd in simulation -> UDP on loopback -> skincap recv)")
+print(f"  captured   {d['triggers']} trigger pulses, {d['frames_left']} left / {d['frames_right']} right frames "
+      f"({d['camera_drops']} dropped in the cameras)")
+print(f"  paired     {d['paired']} ({d['unpaired']} unpaired)")
+print(f"  tracked    {d['tracked']} mesh frames of {d['vertices']} vertices ({d['core_drops']} dropped "
+      f"before the core, {d['track_errors']} errors; core step {d['track_ms_mean']:.2f} ms)")
+print(f"  published  {d['published']} ({d['publish_failures']} send failures)")
+print(f"  received   {fr['complete']} complete, {fr['partial']} partial, {fr['lost']} lost")
+print(f"  latency    trigger -> sent, after the first second: p50 {d['latency_p50_ms']:.2f} ms, "
+      f"p99 {d['latency_p99_ms']:.2f} ms (max over all frames {d['latency_max_ms']:.2f} ms, the "
+      f"frames queued while the rest pose was learned)")
+print(f"             capture (mid-exposure) -> received, all frames (skincap recv): "
+      f"p50 {lat.get('p50', float('nan')):.2f} ms, p99 {lat.get('p99', float('nan')):.2f} ms")
+print(f"  accuracy   state-0 RMSE {d['state0_rmse_mm']:.4f} mm, coverage {d['coverage']:.4f}, "
+      f"identity errors {d['identity_errors']} ({d['scored_frames']} frames against the ground truth)")
+print(f"  recorded   {d['recorded']} pairs ({d['record_dropped']} dropped by the recorder)")
+PY
+echo "demo: received PLY frames   $out/received"
+echo "demo: recorded raw take     $(ls -d "$out"/takes/* | head -1)"
+echo "demo: skincapd summary      $out/skincapd-summary.yml"

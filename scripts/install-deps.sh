@@ -22,7 +22,10 @@ host_pkgs=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev libyaml-cpp-dev libspdlog-dev nlohmann-json3-dev
   python3-meshio  # a real PLY reader for the tests
+  python3-yaml    # scripts/demo.sh reads skincapd's summary
+  blender         # the exports in a real importer (test_tools_export_blender; ~79 MB download, ~415 MB installed)
   tshark          # the wire format's Wireshark dissector test (tools/wireshark/skincap.lua)
+  systemd python3 # systemd-analyze, systemd-sysusers and the udev rule check (tests/systemd)
 )
 arm_pkgs=(g++-aarch64-linux-gnu qemu-user mmdebstrap)
 

@@ -22,6 +22,7 @@ add_subdirectory(hal)
 add_subdirectory(net)
 add_subdirectory(firmware)
 add_subdirectory(tools)
+add_subdirectory(systemd)
 
 if(NOT CMAKE_CROSSCOMPILING AND NOT SKINCAP_SANITIZE)
   # Build-system checks: run once, on the host tree.

@@ -2,6 +2,7 @@
 add_executable(skincap
   skincap/main.cpp
   skincap/cmd_calibrate.cpp
+  skincap/cmd_export.cpp
   skincap/cmd_reconstruct.cpp
   skincap/cmd_recv.cpp
   skincap/cmd_score.cpp

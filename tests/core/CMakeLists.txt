@@ -13,3 +13,6 @@ skincap_test(test_core_xcorner_heavy SOURCES test_xcorner_heavy.cpp LIBS skincap
 skincap_test(test_core_tracker SOURCES test_tracker.cpp LIBS skincap_core LABELS heavy)
 skincap_test(test_core_hole_filling SOURCES test_hole_filling.cpp LIBS skincap_core LABELS heavy)
 skincap_test(test_core_one_view SOURCES test_one_view.cpp LIBS skincap_core)
+skincap_test(test_core_joints SOURCES test_joints.cpp LIBS skincap_core)
+skincap_test(test_core_subdivision SOURCES test_subdivision.cpp LIBS skincap_core)
+skincap_test(test_core_export_formats SOURCES test_export_formats.cpp LIBS skincap_core)

@@ -27,3 +27,7 @@ skincap_fuzz(fuzz_take SOURCES fuzz_take.cpp LIBS skincap_core RUNS 20000)
 skincap_fuzz(fuzz_stream_recording SOURCES fuzz_stream_recording.cpp LIBS skincap_net)
 # Seeds: tests/net/wire_capture_writer corpus tests/fuzz/corpus/fuzz_wire (real datagrams).
 skincap_fuzz(fuzz_wire SOURCES fuzz_wire.cpp LIBS skincap_net)
+# Rig and target skeleton files (docs/rig-format.md), read by `skincap export`.
+skincap_fuzz(fuzz_rig SOURCES fuzz_rig.cpp LIBS skincap_core)
+# skincapd's configuration (firmware/skincapd.yml), read at every start of the box.
+skincap_fuzz(fuzz_daemon_config SOURCES fuzz_daemon_config.cpp LIBS skincap_firmware_config)

@@ -4,3 +4,19 @@ skincap_test(test_hal_sim SOURCES test_sim_trigger.cpp test_sim_camera.cpp test_
              LIBS skincap_hal_sim)
 # Writes and replays a small take: needs core's take format.
 skincap_test(test_hal_replay SOURCES test_replay.cpp LIBS skincap_hal_replay skincap_hal_sim)
+if(SKINCAP_WITH_GPIOD)
+  # The trigger on sim lines, and its errors for missing gpio chips and lines.
+  skincap_test(test_hal_gpiod SOURCES test_gpiod_trigger.cpp LIBS skincap_hal_gpiod)
+endif()
+if(SKINCAP_WITH_LIBCAMERA)
+  # Camera selection, and open() with no camera present (skipped where cameras are).
+  skincap_test(test_hal_libcamera SOURCES test_libcamera_camera.cpp LIBS skincap_hal_libcamera)
+  # skincap-camcheck without a camera: a non-zero exit naming what it looked for (skipped where
+  # libcamera sees a camera, e.g. on the box).
+  add_test(NAME libcamera_camcheck_no_camera
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/expect-failure.sh
+                   "no camera with model 'imx296' found; libcamera sees 0 cameras"
+                   ${CMAKE_CROSSCOMPILING_EMULATOR} $<TARGET_FILE:skincap-camcheck> --model imx296)
+  set_tests_properties(libcamera_camcheck_no_camera PROPERTIES
+                       SKIP_REGULAR_EXPRESSION "libcamera sees [1-9][0-9]* camera")
+endif()

@@ -20,3 +20,19 @@ if(NOT CMAKE_CROSSCOMPILING)
   target_compile_definitions(test_tools_recv_stream PRIVATE SKINCAP_BIN="$<TARGET_FILE:skincap>")
   add_dependencies(test_tools_recv_stream skincap)
 endif()
+# Runs `skincap sim`, `reconstruct` and `export`, and reads the OBJ with meshio (python3-meshio).
+skincap_test(test_tools_export SOURCES test_export.cpp LIBS skincap_core LABELS heavy)
+target_compile_definitions(test_tools_export PRIVATE SKINCAP_BIN="$<TARGET_FILE:skincap>")
+add_dependencies(test_tools_export skincap)
+# The exported files in a real importer: Blender, headless. Registered only where Blender is
+# installed (scripts/install-deps.sh installs it on the host) and the tree runs natively.
+find_program(SKINCAP_BLENDER blender)
+if(SKINCAP_BLENDER AND NOT CMAKE_CROSSCOMPILING)
+  skincap_test(test_tools_export_blender SOURCES test_export_blender.cpp LIBS skincap_core
+               LABELS heavy)
+  target_compile_definitions(test_tools_export_blender PRIVATE SKINCAP_BIN="$<TARGET_FILE:skincap>"
+                             SKINCAP_BLENDER="${SKINCAP_BLENDER}")
+  add_dependencies(test_tools_export_blender skincap)
+elseif(NOT CMAKE_CROSSCOMPILING)
+  message(STATUS "test_tools_export_blender skipped: no blender found (apt-get install blender)")
+endif()

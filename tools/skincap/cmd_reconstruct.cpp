@@ -1,12 +1,15 @@
 // `skincap reconstruct`: a take in, one PLY mesh frame per stereo frame out, through the same core
 // code the box runs. Frame 0 is the rest pose (or --rest-model loads a saved one).
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
+#include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "commands.hpp"
@@ -100,6 +103,22 @@ int run(const Args& a) {
     }
     if (auto s = rest.save(out / "rest_model.yml"); !s)
         throw std::runtime_error(s.error().message);
+    {
+        // The take's name travels with the frames: `skincap export` names its files after it.
+        fs::path t = fs::absolute(a.take).lexically_normal();
+        if (t.filename().empty())
+            t = t.parent_path();
+        cv::FileStorage seq((out / "sequence.yml").string(),
+                            cv::FileStorage::WRITE | cv::FileStorage::FORMAT_YAML);
+        seq << "take" << t.filename().string();
+        // The trigger's rate, which the sensor timestamps only approximate (median interval).
+        std::vector<int64_t> d;
+        for (size_t i = 1; take.has_metadata() && i < n; ++i)
+            d.push_back(take.meta(i).trigger_ns - take.meta(i - 1).trigger_ns);
+        std::sort(d.begin(), d.end());
+        if (!d.empty() && d.front() > 0)
+            seq << "frame_rate_hz" << 1e9 / double(d[d.size() / 2]);
+    }
 
     core::TrackerParams tp;
     tp.validity_c = a.validity_c;
@@ -195,7 +214,7 @@ Command register_reconstruct(CLI::App& app) {
         app.add_subcommand("reconstruct", "Track and reconstruct a take into PLY mesh frames");
     sub->add_option("--take", args->take, "Take folder (docs/take-format.md)")->required();
     sub->add_option("--out", args->out,
-                    "Output folder for frame_NNNNNN.ply, report.csv, rest_model.yml")
+                    "Output folder for frame_NNNNNN.ply, report.csv, rest_model.yml, sequence.yml")
         ->required();
     sub->add_option("--overlay", args->overlay,
                     "Also write each view with the tracked corners drawn");

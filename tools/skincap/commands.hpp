@@ -18,6 +18,7 @@ struct Command {
 // One line per subcommand; each lives in cmd_<name>.cpp.
 // (Filled in as subcommands land.)
 Command register_calibrate(CLI::App& app);
+Command register_export(CLI::App& app);
 Command register_reconstruct(CLI::App& app);
 Command register_recv(CLI::App& app);
 Command register_score(CLI::App& app);

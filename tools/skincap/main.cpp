@@ -15,6 +15,7 @@ int main(int argc, char** argv) {
 
     std::vector<skincap::tools::Command> commands;
     commands.push_back(skincap::tools::register_calibrate(app));
+    commands.push_back(skincap::tools::register_export(app));
     commands.push_back(skincap::tools::register_reconstruct(app));
     commands.push_back(skincap::tools::register_recv(app));
     commands.push_back(skincap::tools::register_score(app));

@@ -38,6 +38,7 @@ struct CameraCounters {
     uint64_t dropped_no_buffer = 0;  // exposure lost: every buffer was held by the application
     uint64_t dropped_other = 0;      // lost inside the camera (device error, injected fault)
     uint64_t missed_triggers = 0;    // edges the sensor did not respond to (stalled)
+    uint64_t restarts = 0;           // restarted after delivering nothing for its frame timeout
 };
 
 class Camera {

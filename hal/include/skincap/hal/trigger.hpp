@@ -18,7 +18,9 @@ struct TriggerEdge {
 
 struct PulseTrain {
     double rate_hz = 60.0;
-    uint32_t pulse_width_us = 4000;  // high time; cameras in external mode expose this long
+    uint32_t pulse_width_us = 4000;  // cameras in external mode expose this long: the high time
+                                     // on the sim line; on the IMX296's XTR (gpiod) the low time
+                                     // is 14.26 us shorter
     uint64_t count = 0;              // pulses to emit, 0 = until stop_pulses()
 };
 

@@ -1,0 +1,75 @@
+// skincapd's configuration: one YAML file (yaml-cpp), every key documented in
+// firmware/skincapd.yml (the shipped default, also the reference). Unknown keys and bad values are
+// rejected with the file and the key's full name ("stream.destination"); nothing is guessed.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <string_view>
+
+#include "skincap/core/result.hpp"
+
+namespace skincap::firmware {
+
+enum class Backend { sim, hardware };
+
+struct SimSection {
+    std::string scenario = "occlusion";  // core::Scenario name
+    uint64_t seed = 3;
+    double square_mm = 20.0;
+    // Frames rendered before the trigger starts (rendering a full-size pair is slower than a
+    // frame period on the box's CPU); the cameras then play them forwards and backwards.
+    uint32_t prerender_frames = 240;
+};
+
+struct CamerasSection {
+    std::string left;   // libcamera camera id or model (hardware backend)
+    std::string right;  //
+    uint32_t width_px = 1456, height_px = 1088;
+    uint32_t exposure_us = 4000;  // = trigger pulse (low) width
+    double gain = 1.0;
+    uint32_t buffers = 12;
+    uint32_t timeout_ms = 1000;  // a camera that delivers nothing this long is restarted
+    std::string calibration;     // stereo calibration YAML (hardware backend)
+};
+
+struct TriggerSection {
+    std::string role = "master";  // master: drive the line; slave: timestamp an external one
+    std::string chip = "gpiochip0";
+    uint32_t line = 17;
+    double rate_hz = 60.0;
+};
+
+struct StreamSection {
+    std::string destination = "127.0.0.1:9870";  // ADDR:PORT, unicast or IPv4 multicast
+    std::string interface_address;               // multicast: outbound interface
+    std::string box_name = "skincap";
+    uint32_t keyframe_interval = 60;
+};
+
+struct QueueSection {
+    uint32_t pairs = 8;    // paired frames waiting for the core (drop-oldest); < buffers
+    uint32_t record = 16;  // pairs waiting for the recorder (drop-oldest)
+};
+
+struct DaemonConfig {
+    std::filesystem::path source;  // the file it came from (for messages)
+    Backend backend = Backend::sim;
+    SimSection sim;
+    CamerasSection cameras;
+    TriggerSection trigger;
+    StreamSection stream;
+    QueueSection queues;
+    double fabric_square_mm = 20.0;  // the suit's checker square at rest (hardware) [mm]
+    std::filesystem::path state_dir = "/var/lib/skincap";  // rest model, tracking state
+    std::filesystem::path record_dir;  // "": no recording; else a take per run below it
+    uint32_t health_period_ms = 5000;  // health line to the journal and STATUS=
+    uint64_t max_frames = 0;           // stop after this many trigger pulses (0: run until SIGTERM)
+};
+
+// Parses text (origin names it in messages). Errors: invalid_argument naming origin and key.
+Result<DaemonConfig> parse_config(std::string_view yaml, const std::string& origin);
+Result<DaemonConfig> load_config(const std::filesystem::path& file);
+
+}  // namespace skincap::firmware

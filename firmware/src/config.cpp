@@ -1,0 +1,240 @@
+#include "skincap/firmware/config.hpp"
+
+#include <cmath>
+#include <fstream>
+#include <functional>
+#include <map>
+#include <set>
+#include <sstream>
+
+#include <yaml-cpp/yaml.h>
+
+#include "skincap/core/scene.hpp"
+
+namespace skincap::firmware {
+namespace {
+
+// yaml-cpp reports with exceptions; they stop here and become an error naming the key.
+struct Bad {
+    std::string key, what;
+};
+
+std::string join(const std::string& prefix, const std::string& key) {
+    return prefix.empty() ? key : prefix + "." + key;
+}
+
+template <typename T>
+T scalar(const YAML::Node& n, const std::string& key, const char* kind) {
+    if (!n.IsScalar())
+        throw Bad{key, std::string("must be ") + kind};
+    try {
+        return n.as<T>();
+    } catch (const YAML::Exception&) {
+        throw Bad{key, std::string("must be ") + kind + ", got '" + n.Scalar() + "'"};
+    }
+}
+
+uint32_t u32(const YAML::Node& n, const std::string& key, uint32_t lo, uint32_t hi) {
+    // yaml-cpp's as<uint32_t> wraps "-1"; read as a wide signed number and check the range.
+    const auto v = scalar<long long>(n, key, "an integer");
+    if (v < lo || v > hi)
+        throw Bad{key, "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " +
+                           std::to_string(v)};
+    return uint32_t(v);
+}
+
+double real(const YAML::Node& n, const std::string& key, double lo, double hi) {
+    const auto v = scalar<double>(n, key, "a number");
+    if (!std::isfinite(v) || v < lo || v > hi) {
+        std::ostringstream s;
+        s << "must be in [" << lo << ", " << hi << "], got " << n.Scalar();
+        throw Bad{key, s.str()};
+    }
+    return v;
+}
+
+std::string text(const YAML::Node& n, const std::string& key) {
+    return scalar<std::string>(n, key, "a string");
+}
+
+// A mapping whose keys must all be known: each handler reads its key's value.
+using Handlers = std::map<std::string, std::function<void(const YAML::Node&, const std::string&)>>;
+
+void section(const YAML::Node& n, const std::string& prefix, const Handlers& h) {
+    if (!n.IsMap())
+        throw Bad{prefix.empty() ? "(top level)" : prefix, "must be a mapping of keys"};
+    std::set<std::string> seen;
+    for (const auto& kv : n) {
+        const std::string key = kv.first.Scalar();
+        const std::string full = join(prefix, key);
+        auto it = h.find(key);
+        if (it == h.end()) {
+            std::string known;
+            for (const auto& [k, _] : h)
+                known += (known.empty() ? "" : ", ") + k;
+            throw Bad{full, "unknown key (known here: " + known + ")"};
+        }
+        if (!seen.insert(key).second)
+            throw Bad{full, "given twice"};
+        it->second(kv.second, full);
+    }
+}
+
+void check_endpoint(const std::string& v, const std::string& key) {
+    const auto colon = v.rfind(':');
+    if (colon == std::string::npos || colon == 0 || colon + 1 == v.size())
+        throw Bad{key, "must be ADDR:PORT, got '" + v + "'"};
+    const std::string port = v.substr(colon + 1);
+    if (port.find_first_not_of("0123456789") != std::string::npos || port.size() > 5 ||
+        std::stoi(port) < 1 || std::stoi(port) > 65535)
+        throw Bad{key, "port must be 1..65535, got '" + port + "'"};
+}
+
+DaemonConfig parse(const YAML::Node& root) {
+    DaemonConfig c;
+    if (!root || root.IsNull())
+        return c;  // an empty file: all defaults
+    section(
+        root, "",
+        {{"backend",
+          [&](const YAML::Node& n, const std::string& k) {
+              const auto v = text(n, k);
+              if (v == "sim")
+                  c.backend = Backend::sim;
+              else if (v == "hardware")
+                  c.backend = Backend::hardware;
+              else
+                  throw Bad{k, "must be sim or hardware, got '" + v + "'"};
+          }},
+         {"sim",
+          [&](const YAML::Node& n, const std::string& k) {
+              section(
+                  n, k,
+                  {{"scenario",
+                    [&](const YAML::Node& v, const std::string& kk) {
+                        c.sim.scenario = text(v, kk);
+                        if (!core::scenario_from_name(c.sim.scenario))
+                            throw Bad{kk, "unknown scenario '" + c.sim.scenario +
+                                              "' (rest, bulge, occlusion, fast, flexion)"};
+                    }},
+                   {"seed", [&](const YAML::Node& v,
+                                const std::string& kk) { c.sim.seed = u32(v, kk, 0, UINT32_MAX); }},
+                   {"square_mm",
+                    [&](const YAML::Node& v, const std::string& kk) {
+                        c.sim.square_mm = real(v, kk, 1, 100);
+                    }},
+                   {"prerender_frames", [&](const YAML::Node& v, const std::string& kk) {
+                        c.sim.prerender_frames = u32(v, kk, 2, 3600);
+                    }}});
+          }},
+         {"cameras",
+          [&](const YAML::Node& n, const std::string& k) {
+              auto& s = c.cameras;
+              section(
+                  n, k,
+                  {{"left", [&](auto& v, auto& kk) { s.left = text(v, kk); }},
+                   {"right", [&](auto& v, auto& kk) { s.right = text(v, kk); }},
+                   {"width_px", [&](auto& v, auto& kk) { s.width_px = u32(v, kk, 16, 8192); }},
+                   {"height_px", [&](auto& v, auto& kk) { s.height_px = u32(v, kk, 16, 8192); }},
+                   {"exposure_us",
+                    [&](auto& v, auto& kk) { s.exposure_us = u32(v, kk, 15, 1'000'000); }},
+                   {"gain", [&](auto& v, auto& kk) { s.gain = real(v, kk, 1.0, 64.0); }},
+                   {"buffers", [&](auto& v, auto& kk) { s.buffers = u32(v, kk, 2, 32); }},
+                   {"timeout_ms",
+                    [&](auto& v, auto& kk) { s.timeout_ms = u32(v, kk, 10, 60'000); }},
+                   {"calibration", [&](auto& v, auto& kk) { s.calibration = text(v, kk); }}});
+          }},
+         {"trigger",
+          [&](const YAML::Node& n, const std::string& k) {
+              auto& s = c.trigger;
+              section(n, k,
+                      {{"role",
+                        [&](auto& v, auto& kk) {
+                            s.role = text(v, kk);
+                            if (s.role != "master" && s.role != "slave")
+                                throw Bad{kk, "must be master or slave, got '" + s.role + "'"};
+                        }},
+                       {"chip", [&](auto& v, auto& kk) { s.chip = text(v, kk); }},
+                       {"line", [&](auto& v, auto& kk) { s.line = u32(v, kk, 0, 1023); }},
+                       {"rate_hz", [&](auto& v, auto& kk) { s.rate_hz = real(v, kk, 1, 240); }}});
+          }},
+         {"stream",
+          [&](const YAML::Node& n, const std::string& k) {
+              auto& s = c.stream;
+              section(n, k,
+                      {{"destination",
+                        [&](auto& v, auto& kk) {
+                            s.destination = text(v, kk);
+                            check_endpoint(s.destination, kk);
+                        }},
+                       {"interface_address",
+                        [&](auto& v, auto& kk) { s.interface_address = text(v, kk); }},
+                       {"box_name",
+                        [&](auto& v, auto& kk) {
+                            s.box_name = text(v, kk);
+                            if (s.box_name.empty() || s.box_name.size() > 63)
+                                throw Bad{kk, "must be 1 to 63 characters"};
+                        }},
+                       {"keyframe_interval",
+                        [&](auto& v, auto& kk) { s.keyframe_interval = u32(v, kk, 1, 100000); }}});
+          }},
+         {"queues",
+          [&](const YAML::Node& n, const std::string& k) {
+              section(
+                  n, k,
+                  {{"pairs", [&](auto& v, auto& kk) { c.queues.pairs = u32(v, kk, 1, 64); }},
+                   {"record", [&](auto& v, auto& kk) { c.queues.record = u32(v, kk, 1, 1024); }}});
+          }},
+         {"fabric_square_mm",
+          [&](const YAML::Node& n, const std::string& k) {
+              c.fabric_square_mm = real(n, k, 1, 100);
+          }},
+         {"state_dir",
+          [&](const YAML::Node& n, const std::string& k) {
+              c.state_dir = text(n, k);
+              if (c.state_dir.empty())
+                  throw Bad{k, "must not be empty"};
+          }},
+         {"record_dir",
+          [&](const YAML::Node& n, const std::string& k) { c.record_dir = text(n, k); }},
+         {"health_period_ms",
+          [&](const YAML::Node& n, const std::string& k) {
+              c.health_period_ms = u32(n, k, 100, 3'600'000);
+          }},
+         {"max_frames", [&](const YAML::Node& n, const std::string& k) {
+              c.max_frames = u32(n, k, 0, UINT32_MAX);
+          }}});
+    if (c.queues.pairs >= c.cameras.buffers)
+        throw Bad{"queues.pairs", "must be below cameras.buffers (" +
+                                      std::to_string(c.cameras.buffers) +
+                                      "): queued pairs hold the cameras' buffers"};
+    if (c.cameras.exposure_us * 1e-6 >= 1.0 / c.trigger.rate_hz)
+        throw Bad{"cameras.exposure_us", "must be shorter than a trigger period (" +
+                                             std::to_string(1e6 / c.trigger.rate_hz) + " us)"};
+    return c;
+}
+
+}  // namespace
+
+Result<DaemonConfig> parse_config(std::string_view yaml, const std::string& origin) {
+    try {
+        DaemonConfig c = parse(YAML::Load(std::string(yaml)));
+        c.source = origin;
+        return c;
+    } catch (const Bad& b) {
+        return make_error(Errc::invalid_argument, origin + ": " + b.key + ": " + b.what);
+    } catch (const YAML::Exception& e) {
+        return make_error(Errc::invalid_argument, origin + ": not valid YAML: " + e.what());
+    }
+}
+
+Result<DaemonConfig> load_config(const std::filesystem::path& file) {
+    std::ifstream in(file);
+    if (!in)
+        return make_error(Errc::not_found, file.string() + ": cannot read the configuration");
+    std::ostringstream ss;
+    ss << in.rdbuf();
+    return parse_config(ss.str(), file.string());
+}
+
+}  // namespace skincap::firmware
