@@ -33,6 +33,7 @@ bool write_summary(const std::filesystem::path& file, const firmware::Health& h,
     e << YAML::BeginMap;
     e << YAML::Key << "seconds" << YAML::Value << seconds;
     e << YAML::Key << "triggers" << YAML::Value << h.triggers;
+    e << YAML::Key << "trigger_missed" << YAML::Value << h.trigger_missed;
     e << YAML::Key << "frames_left" << YAML::Value << h.frames_left;
     e << YAML::Key << "frames_right" << YAML::Value << h.frames_right;
     e << YAML::Key << "camera_drops" << YAML::Value << h.camera_drops;

@@ -10,6 +10,11 @@ sim:
   seed: 3
   square_mm: 20            # checker square of the simulated suit at rest [mm]
   prerender_frames: 240    # rendered ahead of time, then played forwards and backwards
+  faults:                  # simulated device faults, for tests (all off)
+    drop_probability: 0    # each camera loses a frame with this probability
+    stall_left_at: 0       # the left camera ignores the triggers from this pulse ...
+    stall_frames: 0        # ... for this many pulses (120: 2 s at 60 Hz)
+    jitter_us: 0           # trigger edges uniform within +- this of their slot
 
 cameras:
   left: ""                 # libcamera camera id or model of the left view (hardware)

@@ -123,8 +123,26 @@ DaemonConfig parse(const YAML::Node& root) {
                     [&](const YAML::Node& v, const std::string& kk) {
                         c.sim.square_mm = real(v, kk, 1, 100);
                     }},
-                   {"prerender_frames", [&](const YAML::Node& v, const std::string& kk) {
+                   {"prerender_frames",
+                    [&](const YAML::Node& v, const std::string& kk) {
                         c.sim.prerender_frames = u32(v, kk, 2, 3600);
+                    }},
+                   {"faults", [&](const YAML::Node& v, const std::string& kk) {
+                        auto& f = c.sim.faults;
+                        section(
+                            v, kk,
+                            {{"drop_probability",
+                              [&](auto& x, auto& k3) { f.drop_probability = real(x, k3, 0, 1); }},
+                             {"stall_left_at",
+                              [&](auto& x, auto& k3) {
+                                  f.stall_left_at = u32(x, k3, 0, UINT32_MAX);
+                              }},
+                             {"stall_frames",
+                              [&](auto& x, auto& k3) {
+                                  f.stall_frames = u32(x, k3, 0, 1'000'000);
+                              }},
+                             {"jitter_us",
+                              [&](auto& x, auto& k3) { f.jitter_us = real(x, k3, 0, 100'000); }}});
                     }}});
           }},
          {"cameras",
@@ -204,6 +222,8 @@ DaemonConfig parse(const YAML::Node& root) {
          {"max_frames", [&](const YAML::Node& n, const std::string& k) {
               c.max_frames = u32(n, k, 0, UINT32_MAX);
           }}});
+    if (c.sim.faults.jitter_us * 2e-6 >= 1.0 / c.trigger.rate_hz)
+        throw Bad{"sim.faults.jitter_us", "must be below half the trigger period"};
     if (c.queues.pairs >= c.cameras.buffers)
         throw Bad{"queues.pairs", "must be below cameras.buffers (" +
                                       std::to_string(c.cameras.buffers) +

@@ -45,8 +45,11 @@ core::PairingConfig pairing_config(double rate_hz) {
     p.expected_latency_ns = kSensorLatencyNs;
     // Wide enough for trigger and timestamp jitter, well below half a period.
     p.tolerance_ns = std::min<int64_t>(2'000'000, static_cast<int64_t>(0.2e9 / rate_hz));
-    p.max_pending_edges = 16;
-    p.max_pending_frames = 8;
+    // Undecided edges hold the other camera's frames, and so its buffers: while one camera is
+    // stalled, a deep pending list would starve the other of buffers (pairs queue + pending <
+    // cameras.buffers). 4 edges is 67 ms at 60 Hz, far more than a frame's delivery takes.
+    p.max_pending_edges = 4;
+    p.max_pending_frames = 3;
     p.max_ready_pairs = 8;
     // A complete pair goes to the core at once (a duplicate frame arriving later is only
     // counted): waiting one edge to settle would cost a whole frame period of latency.
@@ -159,9 +162,18 @@ Status Pipeline::Impl::build_sim() {
     rc.mode.exposure_us = cfg.cameras.exposure_us;
     rc.mode.buffer_count = cfg.cameras.buffers;
     rc.train = hal::PulseTrain{cfg.trigger.rate_hz, cfg.cameras.exposure_us, cfg.max_frames};
+    const auto& f = cfg.sim.faults;
+    rc.trigger.faults.seed = cfg.sim.seed;
+    rc.trigger.faults.jitter_ns = int64_t(f.jitter_us * 1000.0);
     for (auto* cam : {&rc.left, &rc.right}) {
         cam->latency_ns = kSensorLatencyNs;
         cam->timestamp_jitter_ns = 20'000;
+        cam->faults.drop_probability = f.drop_probability;
+        cam->faults.seed = cfg.sim.seed * 2 + (cam == &rc.left ? 1 : 2);
+    }
+    if (f.stall_frames > 0) {
+        rc.left.faults.stall_at_trigger = f.stall_left_at;
+        rc.left.faults.stall_triggers = f.stall_frames;
     }
     auto r = hal::sim::SimRig::create(rc, *source, clock);
     if (!r)
@@ -292,8 +304,19 @@ void Pipeline::Impl::capture_loop() {
             cfg.max_frames > 0 &&
             (sim ? !sim->trigger().running() : trigger->counters().pulses >= cfg.max_frames);
         if (train_done) {
-            if (!sim)  // the last pulse's frames are an exposure and a readout away
-                std::this_thread::sleep_for(milliseconds(100));
+            // The last pulse's frames are an exposure and a readout away: keep taking frames
+            // for a few periods before the pairing decides the last edges.
+            const int64_t until = clock.now_ns() + int64_t(3e9 / cfg.trigger.rate_hz) + 20'000'000;
+            while (clock.now_ns() < until) {
+                (void)capture->poll(1'000'000);
+                while (auto p = capture->pop_pair()) {
+                    const bool dropped = pairs.push(std::move(*p));
+                    count([&](Health& x) {
+                        ++x.paired;
+                        x.pairs_dropped += dropped;
+                    });
+                }
+            }
             (void)capture->poll(0);
             capture->flush();
             while (auto p = capture->pop_pair()) {
@@ -567,6 +590,7 @@ Health Pipeline::health() const {
         const auto l = m.rig->camera(0).counters(), r = m.rig->camera(1).counters();
         const auto t = m.trigger->counters();
         out.triggers = m.cfg.trigger.role == "master" ? t.pulses : t.edges;
+        out.trigger_missed = t.missed_slots;
         out.frames_left = l.frames;
         out.frames_right = r.frames;
         out.camera_drops = l.dropped_no_buffer + l.dropped_other + l.missed_triggers +
@@ -588,19 +612,21 @@ Health Pipeline::health() const {
 std::string health_line(const Health& h) {
     char buf[512];
     std::snprintf(buf, sizeof buf,
-                  "%s: triggers %llu, frames %llu/%llu, camera drops %llu, restarts %llu, paired "
+                  "%s: triggers %llu (missed %llu), frames %llu/%llu, camera drops %llu, restarts "
+                  "%llu, paired "
                   "%llu, unpaired %llu, core drops %llu, tracked %llu (%u vertices, %.2f ms), "
                   "published %llu, send failures %llu, recorded %llu (dropped %llu), latency p50 "
                   "%.2f ms p99 %.2f ms max %.2f ms",
                   h.state.c_str(), (unsigned long long)h.triggers,
-                  (unsigned long long)h.frames_left, (unsigned long long)h.frames_right,
-                  (unsigned long long)h.camera_drops, (unsigned long long)h.camera_restarts,
-                  (unsigned long long)h.paired, (unsigned long long)h.unpaired,
-                  (unsigned long long)h.pairs_dropped, (unsigned long long)h.tracked, h.vertices,
-                  h.track_ms_mean, (unsigned long long)h.published,
-                  (unsigned long long)h.publish_failures, (unsigned long long)h.recorded,
-                  (unsigned long long)h.record_dropped, double(h.latency_p50_ns) / 1e6,
-                  double(h.latency_p99_ns) / 1e6, double(h.latency_max_ns) / 1e6);
+                  (unsigned long long)h.trigger_missed, (unsigned long long)h.frames_left,
+                  (unsigned long long)h.frames_right, (unsigned long long)h.camera_drops,
+                  (unsigned long long)h.camera_restarts, (unsigned long long)h.paired,
+                  (unsigned long long)h.unpaired, (unsigned long long)h.pairs_dropped,
+                  (unsigned long long)h.tracked, h.vertices, h.track_ms_mean,
+                  (unsigned long long)h.published, (unsigned long long)h.publish_failures,
+                  (unsigned long long)h.recorded, (unsigned long long)h.record_dropped,
+                  double(h.latency_p50_ns) / 1e6, double(h.latency_p99_ns) / 1e6,
+                  double(h.latency_max_ns) / 1e6);
     return buf;
 }
 

@@ -21,6 +21,13 @@ struct SimSection {
     // Frames rendered before the trigger starts (rendering a full-size pair is slower than a
     // frame period on the box's CPU); the cameras then play them forwards and backwards.
     uint32_t prerender_frames = 240;
+    // Faults of the simulated devices, for testing the daemon (all off by default).
+    struct Faults {
+        double drop_probability = 0;  // each camera loses a frame with this probability
+        uint32_t stall_left_at = 0;   // the left camera ignores the triggers from this pulse ...
+        uint32_t stall_frames = 0;    // ... for this many pulses (0: no stall)
+        double jitter_us = 0;         // each trigger edge uniform within +- this of its slot
+    } faults;
 };
 
 struct CamerasSection {

@@ -17,7 +17,8 @@
 namespace skincap::firmware {
 
 struct Health {
-    uint64_t triggers = 0;                       // pulses driven (master) or edges seen (slave)
+    uint64_t triggers = 0;        // pulses driven (master) or edges seen (slave)
+    uint64_t trigger_missed = 0;  // pulse slots the trigger could not drive in time (skipped)
     uint64_t frames_left = 0, frames_right = 0;  // frames the cameras completed
     uint64_t camera_drops = 0;  // frames lost in the cameras (no buffer, device, stalled)
     uint64_t camera_restarts = 0;
