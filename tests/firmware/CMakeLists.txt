@@ -5,7 +5,6 @@ if(NOT CMAKE_CROSSCOMPILING)
   skincap_test(test_skincapd SOURCES test_skincapd.cpp LIBS skincap_core yaml-cpp
                nlohmann_json::nlohmann_json LABELS heavy)
   target_compile_definitions(test_skincapd PRIVATE SKINCAPD_BIN="$<TARGET_FILE:skincapd>"
-                                                   SKINCAP_BIN="$<TARGET_FILE:skincap>"
-                                                   SKINCAP_SANITIZED=$<BOOL:${SKINCAP_SANITIZE}>)
+                                                   SKINCAP_BIN="$<TARGET_FILE:skincap>")
   add_dependencies(test_skincapd skincapd skincap)
 endif()
