@@ -29,12 +29,14 @@ skincap_need(yaml-cpp_FOUND "yaml-cpp" libyaml-cpp-dev)
 find_package(spdlog QUIET CONFIG)
 skincap_need(spdlog_FOUND "spdlog" libspdlog-dev)
 
-if(NOT SKINCAP_FUZZ)
-  find_package(nlohmann_json 3.10 QUIET CONFIG)
-  skincap_need(nlohmann_json_FOUND "nlohmann-json 3.10 (skincap recv's JSON summary)" nlohmann-json3-dev)
-endif()
+# Also in the fuzz tree: the control channel's codec (net/, docs/control-protocol.md) parses JSON.
+find_package(nlohmann_json 3.10 QUIET CONFIG)
+skincap_need(nlohmann_json_FOUND "nlohmann-json 3.10 (skincap recv's JSON summary, the control channel)" nlohmann-json3-dev)
 
 skincap_need(PKG_CONFIG_FOUND "pkg-config" pkg-config)
+# HMAC-SHA-256 and random challenges of the control channel; also in the fuzz tree (its codec).
+pkg_check_modules(SODIUM QUIET IMPORTED_TARGET libsodium>=1.0.18)
+skincap_need(SODIUM_FOUND "libsodium 1.0.18 (the control channel's HMAC-SHA-256)" libsodium-dev)
 pkg_check_modules(SYSTEMD QUIET IMPORTED_TARGET libsystemd)
 skincap_need(SYSTEMD_FOUND "libsystemd" libsystemd-dev)
 

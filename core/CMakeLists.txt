@@ -18,6 +18,7 @@ add_library(skincap_core STATIC
   src/rest_model.cpp
   src/scoring.cpp
   src/tracker.cpp
+  src/tracker_state.cpp
   src/triangulation.cpp
   src/stereo_calibration.cpp
   src/xcorner.cpp

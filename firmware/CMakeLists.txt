@@ -11,9 +11,12 @@ if(SKINCAP_FUZZ)
   return()
 endif()
 
-add_library(skincap_firmware STATIC src/pipeline.cpp)
+add_library(skincap_firmware STATIC src/pipeline.cpp src/controller.cpp)
+# The controller: the control channel's requests (net codec, server) and the panel (hal gpiod's
+# button and LED, also on sim lines).
 target_link_libraries(skincap_firmware PUBLIC skincap_firmware_config skincap_hal skincap_hal_sim
-                                              skincap_net_udp spdlog::spdlog)
+                                              skincap_hal_gpiod skincap_net_udp
+                                              skincap_net_control spdlog::spdlog)
 skincap_component(skincap_firmware)
 if(SKINCAP_WITH_LIBCAMERA AND SKINCAP_WITH_GPIOD)
   target_link_libraries(skincap_firmware PUBLIC skincap_hal_libcamera skincap_hal_gpiod)

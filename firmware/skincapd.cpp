@@ -2,12 +2,16 @@
 // -> pairing -> core -> UDP stream, optional raw recording), and talks to systemd: READY=1 once
 // capturing, STATUS= with the health line, WATCHDOG=1 from the main loop (which also watches the
 // pipeline's progress), STOPPING=1 on SIGTERM/SIGINT, after which it stops within a second.
+// With control.key_file it opens the authenticated control channel (docs/control-protocol.md) on
+// its own thread; with panel.enabled the button and status LED (README, Hardware).
 // Exceptions only from the command line; everything else reports errors as values.
 #include <csignal>
 #include <cstdio>
 #include <ctime>
 #include <filesystem>
+#include <optional>
 #include <string>
+#include <thread>
 
 #include <spdlog/spdlog.h>
 #include <systemd/sd-daemon.h>
@@ -15,7 +19,10 @@
 #include <CLI/CLI.hpp>
 
 #include "skincap/firmware/config.hpp"
+#include "skincap/firmware/controller.hpp"
 #include "skincap/firmware/pipeline.hpp"
+#include "skincap/hal/gpiod/panel.hpp"
+#include "skincap/net/control_server.hpp"
 
 namespace {
 
@@ -28,9 +35,28 @@ int64_t mono_ns() {
 }
 
 // The final health as YAML (the demo and the tests read it).
-bool write_summary(const std::filesystem::path& file, const firmware::Health& h, double seconds) {
+bool write_summary(const std::filesystem::path& file, const firmware::Health& h, double seconds,
+                   const net::control::ControlCounters& cc,
+                   const firmware::ControllerCounters& oc) {
     YAML::Emitter e;
     e << YAML::BeginMap;
+    e << YAML::Key << "control" << YAML::Value << YAML::BeginMap;
+    e << YAML::Key << "connections" << YAML::Value << cc.connections;
+    e << YAML::Key << "refused_connections" << YAML::Value << cc.refused_connections;
+    e << YAML::Key << "requests" << YAML::Value << cc.requests;
+    e << YAML::Key << "replies" << YAML::Value << cc.replies;
+    e << YAML::Key << "oversized" << YAML::Value << cc.oversized;
+    e << YAML::Key << "bad_magic" << YAML::Value << cc.bad_magic;
+    e << YAML::Key << "bad_mac" << YAML::Value << cc.bad_mac;
+    e << YAML::Key << "replayed" << YAML::Value << cc.replayed;
+    e << YAML::Key << "malformed" << YAML::Value << cc.malformed;
+    e << YAML::Key << "unexpected_kind" << YAML::Value << cc.unexpected_kind;
+    e << YAML::Key << "timeouts" << YAML::Value << cc.timeouts;
+    e << YAML::Key << "commands" << YAML::Value << oc.commands;
+    e << YAML::Key << "refused" << YAML::Value << oc.refused;
+    e << YAML::Key << "short_presses" << YAML::Value << oc.short_presses;
+    e << YAML::Key << "long_presses" << YAML::Value << oc.long_presses;
+    e << YAML::EndMap;
     e << YAML::Key << "seconds" << YAML::Value << seconds;
     e << YAML::Key << "triggers" << YAML::Value << h.triggers;
     e << YAML::Key << "trigger_missed" << YAML::Value << h.trigger_missed;
@@ -41,10 +67,12 @@ bool write_summary(const std::filesystem::path& file, const firmware::Health& h,
     e << YAML::Key << "paired" << YAML::Value << h.paired;
     e << YAML::Key << "unpaired" << YAML::Value << h.unpaired;
     e << YAML::Key << "core_drops" << YAML::Value << h.pairs_dropped;
+    e << YAML::Key << "untracked" << YAML::Value << h.untracked;
     e << YAML::Key << "tracked" << YAML::Value << h.tracked;
     e << YAML::Key << "track_errors" << YAML::Value << h.track_errors;
     e << YAML::Key << "published" << YAML::Value << h.published;
     e << YAML::Key << "publish_failures" << YAML::Value << h.publish_failures;
+    e << YAML::Key << "unstreamed" << YAML::Value << h.unstreamed;
     e << YAML::Key << "recorded" << YAML::Value << h.recorded;
     e << YAML::Key << "record_dropped" << YAML::Value << h.record_dropped;
     e << YAML::Key << "record_errors" << YAML::Value << h.record_errors;
@@ -53,6 +81,11 @@ bool write_summary(const std::filesystem::path& file, const firmware::Health& h,
     e << YAML::Key << "latency_max_ms" << YAML::Value << double(h.latency_max_ns) / 1e6;
     e << YAML::Key << "track_ms_mean" << YAML::Value << h.track_ms_mean;
     e << YAML::Key << "rest_from_state" << YAML::Value << h.rest_from_state;
+    e << YAML::Key << "tracking_from_state" << YAML::Value << h.tracking_from_state;
+    e << YAML::Key << "state_saves" << YAML::Value << h.state_saves;
+    e << YAML::Key << "rest_vertices" << YAML::Value << h.rest_vertices;
+    e << YAML::Key << "rest_attempts" << YAML::Value << h.rest_attempts;
+    e << YAML::Key << "rest_failures" << YAML::Value << h.rest_failures;
     e << YAML::Key << "vertices" << YAML::Value << h.vertices;
     e << YAML::Key << "scored_frames" << YAML::Value << h.scored_frames;
     e << YAML::Key << "state0_rmse_mm" << YAML::Value << h.state0_rmse_mm;
@@ -114,8 +147,21 @@ int run(int argc, char** argv) {
         cfg->max_frames = frames;
     if (!state_dir.empty())
         cfg->state_dir = state_dir;
-    if (!record_dir.empty())
+    if (!record_dir.empty()) {
         cfg->record_dir = record_dir;
+        cfg->record_at_start = true;
+    }
+
+    // The control channel's key: without one the port is not opened at all.
+    std::optional<net::control::Key> key;
+    if (!cfg->control.key_file.empty()) {
+        auto k = net::control::load_key(cfg->control.key_file);
+        if (!k) {
+            spdlog::error("{}: control.key_file: {}", cfg->source.string(), k.error().message);
+            return 2;
+        }
+        key = *k;
+    }
 
     // SIGTERM/SIGINT are taken synchronously by the main loop: blocked before any thread starts so
     // that every thread inherits the mask.
@@ -136,6 +182,67 @@ int run(int argc, char** argv) {
     if (auto st = (*pipeline)->start(); !st) {
         spdlog::error("start: {}", st.error().message);
         return 1;
+    }
+    firmware::Controller controller(**pipeline, *cfg);
+    std::unique_ptr<net::control::ControlServer> server;
+    std::atomic<bool> control_stop{false};
+    std::thread control_thread;
+    if (key) {
+        net::control::ControlServerOptions o;
+        const auto colon = cfg->control.listen.rfind(':');
+        o.listen_address = cfg->control.listen.substr(0, colon);
+        o.port = uint16_t(std::stoi(cfg->control.listen.substr(colon + 1)));
+        o.key = *key;
+        auto srv = net::control::ControlServer::open(
+            o, [&controller](const net::control::Request& r) { return controller.handle(r); });
+        if (!srv) {
+            spdlog::error("control.listen {}: {}", cfg->control.listen, srv.error().message);
+            (void)(*pipeline)->stop();
+            return 1;
+        }
+        server = std::move(*srv);
+        spdlog::info("control channel listening on {}:{}", o.listen_address, server->port());
+        control_thread = std::thread([&] {
+            while (!control_stop)
+                if (auto st = server->poll(100'000'000); !st)
+                    spdlog::warn("control: {}", st.error().message);
+        });
+    } else {
+        spdlog::info("control: no control.key_file, the control port is not opened");
+    }
+    std::unique_ptr<hal::gpiod::Button> button;
+    std::unique_ptr<hal::gpiod::StatusLed> led;
+    if (cfg->panel.enabled) {
+        hal::gpiod::ButtonConfig bc;
+        bc.active_low = cfg->panel.button_active_low;
+        bc.long_press_ns = int64_t(cfg->panel.long_press_ms) * 1'000'000;
+        auto on_press = [&controller](hal::gpiod::Press p) { controller.on_press(p); };
+        Result<std::unique_ptr<hal::gpiod::Button>> b = make_error(Errc::internal, "");
+        Result<std::unique_ptr<hal::gpiod::StatusLed>> l = make_error(Errc::internal, "");
+        if (cfg->backend == firmware::Backend::hardware) {
+            b = hal::gpiod::open_button(cfg->panel.chip, std::to_string(cfg->panel.button_line), bc,
+                                        on_press);
+            l = hal::gpiod::open_status_led(cfg->panel.chip, std::to_string(cfg->panel.led_line),
+                                            cfg->panel.led_active_low);
+        } else {
+            // Sim lines: nothing presses this button; the LED's pattern goes to the journal.
+            b = hal::gpiod::Button::start(
+                std::make_unique<hal::gpiod::ScriptedInputLine>("sim-button"), bc, on_press);
+            l = hal::gpiod::StatusLed::start(
+                std::make_unique<hal::gpiod::RecordingLine>(4096, "sim-led"),
+                cfg->panel.led_active_low);
+        }
+        if (!b || !l) {
+            spdlog::error("panel: {}", !b ? b.error().message : l.error().message);
+            control_stop = true;
+            if (control_thread.joinable())
+                control_thread.join();
+            (void)(*pipeline)->stop();
+            return 1;
+        }
+        button = std::move(*b);
+        led = std::move(*l);
+        controller.set_led(led.get());
     }
     sd_notify(0, "READY=1\nSTATUS=capturing");
     spdlog::info("capturing at {} Hz, streaming to {}", cfg->trigger.rate_hz,
@@ -158,12 +265,15 @@ int run(int argc, char** argv) {
             break;
         }
         const int64_t now = mono_ns();
+        controller.tick(now);
         const auto h = (*pipeline)->health();
         if (!logged_tracking && (*pipeline)->tracking()) {
             logged_tracking = true;
             spdlog::info("first mesh frame published {:.3f} s after start ({})",
                          double(now - t_start) / 1e9,
-                         h.rest_from_state ? "rest model from the state dir" : "new rest pose");
+                         h.tracking_from_state ? "tracking resumed from the state dir"
+                         : h.rest_from_state   ? "rest model from the state dir"
+                                               : "new rest pose");
         }
         if (h.paired != last_paired) {
             last_paired = h.paired;
@@ -183,10 +293,21 @@ int run(int argc, char** argv) {
             sd_notifyf(0, "STATUS=%s", line.c_str());
         }
     }
+    if (button)
+        button->stop();
+    // The pipeline first: a rest capture the control thread waits on ends ("stopped").
+    control_stop = true;
     auto st = (*pipeline)->stop();
+    if (control_thread.joinable())
+        control_thread.join();
+    if (led)
+        led->stop();
     const auto h = (*pipeline)->health();
     spdlog::info("{}", firmware::health_line(h));
-    if (!summary.empty() && !write_summary(summary, h, double(mono_ns() - t_start) / 1e9))
+    const net::control::ControlCounters cc =
+        server ? server->counters() : net::control::ControlCounters{};
+    if (!summary.empty() &&
+        !write_summary(summary, h, double(mono_ns() - t_start) / 1e9, cc, controller.counters()))
         spdlog::error("{}: cannot write the summary", summary);
     if (!st) {
         spdlog::error("stop: {}", st.error().message);

@@ -28,3 +28,17 @@ if(NOT SKINCAP_FUZZ)
   skincap_component(skincap_net_udp)
 endif()
 # --- end of skincap_net_udp ---
+
+# --- control channel (docs/control-protocol.md): the codec is pure and goes into skincap_net (the
+# fuzz tree fuzzes its decoders); skincap_net_control is its TCP transport (server, client). ---
+target_sources(skincap_net PRIVATE src/control_codec.cpp)
+target_link_libraries(skincap_net PUBLIC nlohmann_json::nlohmann_json PRIVATE PkgConfig::SODIUM)
+if(NOT SKINCAP_FUZZ)
+  add_library(skincap_net_control STATIC
+    src/control_client.cpp
+    src/control_server.cpp
+  )
+  target_link_libraries(skincap_net_control PUBLIC skincap_net Boost::headers Threads::Threads)
+  skincap_component(skincap_net_control)
+endif()
+# --- end of control channel ---

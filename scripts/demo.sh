@@ -8,6 +8,8 @@
 #   SKINCAP_DEMO_OUT     folder for the results (default out/demo-<date>-<time>)
 #   SKINCAP_DEMO_FRAMES  trigger pulses (default 600: 10 s at 60 Hz)
 #   SKINCAP_DEMO_PORT    UDP port on 127.0.0.1 (default 9870)
+#   SKINCAP_DEMO_RECORD_FORMAT  the take's frames: png (default, ~1.1 MB a pair; the recorder keeps
+#                        what it can and counts the rest) or pgm (3.2 MB a pair, keeps up at 60 Hz)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/install-deps.sh
@@ -25,6 +27,8 @@ sim: {scenario: occlusion, seed: 3, prerender_frames: 120}
 stream: {destination: '127.0.0.1:$port'}
 state_dir: '$out/state'
 record_dir: '$out/takes'
+record_at_start: true
+record_format: ${SKINCAP_DEMO_RECORD_FORMAT:-png}
 health_period_ms: 2000
 YML
 # recv runs until skincapd has ended (then SIGTERM); --seconds only bounds a run that hangs.
@@ -49,12 +53,12 @@ print(f"  captured   {d['triggers']} trigger pulses, {d['frames_left']} left / {
       f"({d['camera_drops']} dropped in the cameras)")
 print(f"  paired     {d['paired']} ({d['unpaired']} unpaired)")
 print(f"  tracked    {d['tracked']} mesh frames of {d['vertices']} vertices ({d['core_drops']} dropped "
-      f"before the core, {d['track_errors']} errors; core step {d['track_ms_mean']:.2f} ms)")
+      f"before the core, {d['untracked']} before the rest pose was learned, {d['track_errors']} errors; "
+      f"core step {d['track_ms_mean']:.2f} ms)")
 print(f"  published  {d['published']} ({d['publish_failures']} send failures)")
 print(f"  received   {fr['complete']} complete, {fr['partial']} partial, {fr['lost']} lost")
-print(f"  latency    trigger -> sent, after the first second: p50 {d['latency_p50_ms']:.2f} ms, "
-      f"p99 {d['latency_p99_ms']:.2f} ms (max over all frames {d['latency_max_ms']:.2f} ms, the "
-      f"frames queued while the rest pose was learned)")
+print(f"  latency    trigger -> sent: p50 {d['latency_p50_ms']:.2f} ms, p99 {d['latency_p99_ms']:.2f} ms, "
+      f"max {d['latency_max_ms']:.2f} ms (the rest pose's own frame waits for its learning)")
 print(f"             capture (mid-exposure) -> received, all frames (skincap recv): "
       f"p50 {lat.get('p50', float('nan')):.2f} ms, p99 {lat.get('p99', float('nan')):.2f} ms")
 print(f"  accuracy   state-0 RMSE {d['state0_rmse_mm']:.4f} mm, coverage {d['coverage']:.4f}, "

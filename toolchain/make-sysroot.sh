@@ -8,7 +8,7 @@ sysroot=${SKINCAP_SYSROOT:-/var/cache/skincap/sysroot-arm64-bookworm}
 
 # The same libraries the host build uses, for arm64. Multiarch cannot hold both architectures of
 # libopencv-dev, hence a separate tree.
-pkgs=libc6-dev,libstdc++-12-dev,libopencv-dev,libeigen3-dev,libboost-dev,libgpiod-dev,libcamera-dev,libsystemd-dev,libgtest-dev,libgmock-dev,libbenchmark-dev,libcli11-dev,libyaml-cpp-dev,libspdlog-dev,nlohmann-json3-dev
+pkgs=libc6-dev,libstdc++-12-dev,libopencv-dev,libeigen3-dev,libboost-dev,libgpiod-dev,libcamera-dev,libsystemd-dev,libgtest-dev,libgmock-dev,libbenchmark-dev,libcli11-dev,libyaml-cpp-dev,libspdlog-dev,nlohmann-json3-dev,libsodium-dev
 stamp_want="v1 bookworm arm64 $pkgs"
 
 if [ -f "$sysroot/.skincap-sysroot" ] && [ "$(cat "$sysroot/.skincap-sysroot")" = "$stamp_want" ]; then

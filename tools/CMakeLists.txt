@@ -2,6 +2,7 @@
 add_executable(skincap
   skincap/main.cpp
   skincap/cmd_calibrate.cpp
+  skincap/cmd_ctl.cpp
   skincap/cmd_export.cpp
   skincap/cmd_reconstruct.cpp
   skincap/cmd_recv.cpp
@@ -11,5 +12,6 @@ add_executable(skincap
 )
 target_compile_definitions(skincap PRIVATE SKINCAP_VERSION="${PROJECT_VERSION}")
 target_link_libraries(skincap PRIVATE skincap_core skincap_hal skincap_hal_sim skincap_net_udp
-                                      CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json)
+                                      skincap_net_control CLI11::CLI11 spdlog::spdlog
+                                      nlohmann_json::nlohmann_json)
 skincap_component(skincap)

@@ -9,6 +9,7 @@
 #include <fstream>
 #include <limits>
 #include <opencv2/imgcodecs.hpp>
+#include <optional>
 #include <string_view>
 #include <system_error>
 
@@ -21,7 +22,18 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr std::string_view kPng = ".png";
+constexpr std::string_view kPgm = ".pgm";
 constexpr std::string_view kCsv = ".csv";
+
+// The frames' extension.
+std::string_view ext_of(ImageFormat format) {
+    return format == ImageFormat::pgm ? kPgm : kPng;
+}
+
+// "PNG" or "PGM", for messages.
+const char* label_of(ImageFormat format) {
+    return format == ImageFormat::pgm ? "PGM" : "PNG";
+}
 
 Error internal_error(const std::string& where, const std::exception& e) {
     return make_error(Errc::internal, where + ": " + e.what());
@@ -72,7 +84,11 @@ Result<std::string> format_fabric_yaml(const FabricInfo& fabric, const std::stri
     }
 }
 
-Result<int> parse_take_yaml(std::string_view text, const std::string& file) {
+const char* image_format_name(ImageFormat format) {
+    return format == ImageFormat::pgm ? "pgm" : "png";
+}
+
+Result<TakeYaml> parse_take_yaml(std::string_view text, const std::string& file) {
     try {
         cv::FileStorage storage;
         if (Status s = open_yaml(text, file, storage); !s)
@@ -90,7 +106,23 @@ Result<int> parse_take_yaml(std::string_view text, const std::string& file) {
                                                        ", newer than this reader (" +
                                                        std::to_string(kTakeVersion) + ")");
         }
-        return static_cast<int>(*v);
+        TakeYaml out;
+        out.version = static_cast<int>(*v);
+        // Optional (version 1 takes written before PGM existed have none): absent means png.
+        const cv::FileNode format = storage["image_format"];
+        if (!format.empty() && !format.isNone()) {
+            const std::string value = format.isString() ? format.string() : std::string();
+            if (value == "png") {
+                out.image_format = ImageFormat::png;
+            } else if (value == "pgm") {
+                out.image_format = ImageFormat::pgm;
+            } else {
+                return key_error(file, "image_format",
+                                 format.isString() ? "must be png or pgm, got '" + value + "'"
+                                                   : std::string("must be png or pgm"));
+            }
+        }
+        return out;
     } catch (const cv::Exception& e) {
         return make_error(Errc::parse_error, file + ": " + detail::cv_error_text(e));
     } catch (const std::exception& e) {
@@ -98,17 +130,119 @@ Result<int> parse_take_yaml(std::string_view text, const std::string& file) {
     }
 }
 
-Result<std::string> format_take_yaml(const std::string& file) {
+Result<std::string> format_take_yaml(ImageFormat format, const std::string& file) {
     try {
         cv::FileStorage storage(".yml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY |
                                             cv::FileStorage::FORMAT_YAML);
         storage.writeComment("skincap take (docs/take-format.md)");
         storage << "skincap_take_version" << kTakeVersion;
+        storage << "image_format" << image_format_name(format);
         return release_yaml(storage, file);
     } catch (const cv::Exception& e) {
         return make_error(Errc::internal,
                           file + ": YAML writing failed: " + detail::cv_error_text(e));
     }
+}
+
+namespace {
+
+// Netpbm's header whitespace: blank, TAB, CR, LF, VT, FF.
+bool is_pgm_space(char c) {
+    return c == ' ' || c == '\t' || c == '\r' || c == '\n' || c == '\v' || c == '\f';
+}
+
+// Whitespace and '#' comments (to the end of the line) between the header's fields.
+void skip_pgm_separators(std::string_view b, size_t& pos) {
+    while (pos < b.size()) {
+        if (is_pgm_space(b[pos])) {
+            ++pos;
+        } else if (b[pos] == '#') {
+            while (pos < b.size() && b[pos] != '\n' && b[pos] != '\r')
+                ++pos;
+        } else {
+            break;
+        }
+    }
+}
+
+}  // namespace
+
+Result<PgmHeader> check_pgm(std::string_view b, const std::string& file) {
+    if (b.size() < 2 || b[0] != 'P' || b[1] != '5') {
+        if (b.size() >= 2 && b[0] == 'P' && b[1] >= '1' && b[1] <= '7') {
+            return make_error(Errc::parse_error, file + ": netpbm type P" + std::string(1, b[1]) +
+                                                     ", a take's PGM frames are binary "
+                                                     "grayscale (P5)");
+        }
+        return make_error(Errc::parse_error, file + ": not a PGM file (no P5 signature)");
+    }
+    size_t pos = 2;
+    const auto header_error = [&](const std::string& what) {
+        return make_error(Errc::parse_error, file + ": PGM header: " + what);
+    };
+    // One header number: separators before it (at least one), then decimal digits.
+    const auto number = [&](const char* what, int64_t max, int64_t& value) -> Status {
+        const size_t before = pos;
+        skip_pgm_separators(b, pos);
+        if (pos == before && pos < b.size())
+            return header_error(std::string("no whitespace before the ") + what);
+        if (pos == b.size())
+            return header_error(std::string("ends before the ") + what + " (truncated)");
+        if (b[pos] < '0' || b[pos] > '9')
+            return header_error(std::string("the ") + what + " is not a decimal number");
+        value = 0;
+        while (pos < b.size() && b[pos] >= '0' && b[pos] <= '9') {
+            value = value * 10 + (b[pos] - '0');
+            if (value > max) {
+                return header_error(std::string("the ") + what + " is over " + std::to_string(max));
+            }
+            ++pos;
+        }
+        return {};
+    };
+    int64_t width = 0, height = 0, maxval = 0;
+    if (Status s = number("width", kMaxImageSide, width); !s)
+        return s.error();
+    if (Status s = number("height", kMaxImageSide, height); !s)
+        return s.error();
+    if (Status s = number("maxval", 65535, maxval); !s)
+        return s.error();
+    if (width == 0 || height == 0)
+        return header_error("image is " + std::to_string(width) + "x" + std::to_string(height));
+    if (maxval == 0)
+        return header_error("maxval 0");
+    // Exactly one whitespace character ends the header; the pixels follow.
+    if (pos == b.size())
+        return header_error("ends after the maxval (truncated)");
+    if (!is_pgm_space(b[pos]))
+        return header_error("no whitespace after the maxval");
+    ++pos;
+    if (maxval != 255) {
+        return make_error(Errc::parse_error,
+                          file + ": maxval " + std::to_string(maxval) +
+                              ", a take's frames are 8-bit with maxval 255 (" +
+                              (maxval > 255 ? "16-bit" : "other maxvals") +
+                              " refused, not converted: see docs/take-format.md)");
+    }
+    const size_t pixels = static_cast<size_t>(width) * static_cast<size_t>(height);
+    const size_t have = b.size() - pos;
+    if (have < pixels) {
+        return make_error(Errc::parse_error, file + ": truncated: " + std::to_string(have) +
+                                                 " bytes of pixels, " + std::to_string(width) +
+                                                 "x" + std::to_string(height) + " needs " +
+                                                 std::to_string(pixels));
+    }
+    if (have > pixels) {
+        return make_error(Errc::parse_error, file + ": " + std::to_string(have - pixels) +
+                                                 " bytes after the image (a frame file holds "
+                                                 "one image)");
+    }
+    PgmHeader h;
+    h.width = static_cast<int>(width);
+    h.height = static_cast<int>(height);
+    h.maxval = static_cast<int>(maxval);
+    h.data_offset = pos;
+    return h;
 }
 
 }  // namespace detail
@@ -123,11 +257,11 @@ std::string frame_file_name(uint64_t index, std::string_view ext) {
     return digits + std::string(ext);
 }
 
-// The index of a frame file name, if `name` is exactly frame_file_name(index, ".png").
-bool parse_frame_file_name(std::string_view name, uint64_t& index) {
-    if (name.size() <= kPng.size() || name.substr(name.size() - kPng.size()) != kPng)
+// The index of a frame file name, if `name` is exactly frame_file_name(index, ext).
+bool parse_frame_file_name(std::string_view name, std::string_view ext, uint64_t& index) {
+    if (name.size() <= ext.size() || name.substr(name.size() - ext.size()) != ext)
         return false;
-    const std::string_view stem = name.substr(0, name.size() - kPng.size());
+    const std::string_view stem = name.substr(0, name.size() - ext.size());
     if (stem.size() < 6 || stem.size() > 19)  // 19 digits always fit in uint64_t
         return false;
     uint64_t v = 0;
@@ -136,7 +270,7 @@ bool parse_frame_file_name(std::string_view name, uint64_t& index) {
             return false;
         v = v * 10 + static_cast<uint64_t>(c - '0');
     }
-    if (frame_file_name(v, kPng) != name)
+    if (frame_file_name(v, ext) != name)
         return false;  // leading zeros beyond the 6-digit padding
     index = v;
     return true;
@@ -151,58 +285,119 @@ std::string size_text(const cv::Size& s) {
     return std::to_string(s.width) + "x" + std::to_string(s.height);
 }
 
-// The sorted frame indices of left/ or right/. Ignored: names starting with '.' (e.g. macOS's ._
-// files) and names not ending in .png; a .png that is not a frame file name is an error.
-Result<std::vector<uint64_t>> list_frames(const fs::path& dir, const std::string& side) {
+struct FrameFile {
+    uint64_t index = 0;
+    ImageFormat format = ImageFormat::png;
+};
+
+// The frame files of left/ or right/, sorted by index. Ignored: names starting with '.' (e.g.
+// macOS's ._ files) and names ending in neither .png nor .pgm; a .png or .pgm that is not a frame
+// file name is an error.
+Result<std::vector<FrameFile>> list_frames(const fs::path& dir, const std::string& side) {
     const fs::path folder = dir / side;
     std::error_code ec;
     if (!fs::is_directory(folder, ec)) {
         return make_error(Errc::not_found, folder.string() +
                                                ": missing (a take has folders left/ and right/ of "
-                                               "NNNNNN.png frames)");
+                                               "NNNNNN.png or NNNNNN.pgm frames)");
     }
-    std::vector<uint64_t> indices;
+    const auto has_ext = [](const std::string& name, std::string_view ext) {
+        return name.size() >= ext.size() && name.substr(name.size() - ext.size()) == ext;
+    };
+    std::vector<FrameFile> frames;
     fs::directory_iterator it(folder, ec);
     for (; !ec && it != fs::directory_iterator(); it.increment(ec)) {
         const std::string name = it->path().filename().string();
-        if (name.empty() || name[0] == '.' || name.size() < kPng.size() ||
-            name.substr(name.size() - kPng.size()) != kPng) {
+        if (name.empty() || name[0] == '.')
             continue;
-        }
-        uint64_t index = 0;
-        if (!parse_frame_file_name(name, index)) {
+        FrameFile f;
+        if (has_ext(name, kPng))
+            f.format = ImageFormat::png;
+        else if (has_ext(name, kPgm))
+            f.format = ImageFormat::pgm;
+        else
+            continue;
+        if (!parse_frame_file_name(name, ext_of(f.format), f.index)) {
             return make_error(Errc::parse_error,
                               (folder / name).string() +
                                   ": not a frame file name (the pair index in 6 digits, e.g. "
-                                  "000042.png; more digits only past 999999)");
+                                  "000042" +
+                                  std::string(ext_of(f.format)) +
+                                  "; more digits only past 999999)");
         }
         std::error_code type_ec;
         if (!it->is_regular_file(type_ec))
             return make_error(Errc::io_error, (folder / name).string() + ": not a regular file");
-        indices.push_back(index);
+        frames.push_back(f);
     }
     if (ec)
         return make_error(Errc::io_error, folder.string() + ": cannot be listed: " + ec.message());
-    std::sort(indices.begin(), indices.end());
-    return indices;
+    std::sort(frames.begin(), frames.end(), [](const FrameFile& a, const FrameFile& b) {
+        return a.index != b.index ? a.index < b.index : a.format < b.format;
+    });
+    return frames;
+}
+
+// The one format of a take's frames. Every file must have it (a mixed folder names a file of
+// each), and so must take.yml's image_format if it states one; without frames, take.yml's or png.
+Result<ImageFormat> frames_format(const fs::path& dir, const std::vector<FrameFile>& left,
+                                  const std::vector<FrameFile>& right,
+                                  const std::optional<ImageFormat>& stated,
+                                  const fs::path& take_yml) {
+    // The first file of each format, left before right, lowest index first.
+    std::optional<fs::path> first[2];
+    std::optional<ImageFormat> reference;  // the format of the first file
+    for (const auto& [side, frames] :
+         {std::pair<const char*, const std::vector<FrameFile>*>{"left", &left},
+          std::pair<const char*, const std::vector<FrameFile>*>{"right", &right}}) {
+        for (const FrameFile& f : *frames) {
+            auto& slot = first[static_cast<int>(f.format)];
+            if (!slot)
+                slot = dir / side / frame_file_name(f.index, ext_of(f.format));
+            if (!reference)
+                reference = f.format;
+        }
+    }
+    if (!reference)
+        return stated.value_or(ImageFormat::png);
+    const ImageFormat other = *reference == ImageFormat::png ? ImageFormat::pgm : ImageFormat::png;
+    if (first[static_cast<int>(other)]) {
+        return make_error(Errc::parse_error, first[static_cast<int>(other)]->string() + ": a " +
+                                                 label_of(other) + " frame in a take of " +
+                                                 label_of(*reference) + " frames (" +
+                                                 first[static_cast<int>(*reference)]->string() +
+                                                 "); a take's frames are all PNG or all PGM");
+    }
+    if (stated && *stated != *reference) {
+        return make_error(Errc::parse_error,
+                          first[static_cast<int>(*reference)]->string() + ": a " +
+                              label_of(*reference) + " frame, but " + take_yml.string() +
+                              " says image_format: " + detail::image_format_name(*stated));
+    }
+    return *reference;
 }
 
 // Every left frame has its right frame and the other way round; indices run 0, 1, ..., n-1.
-Result<size_t> check_frames(const fs::path& dir, const std::vector<uint64_t>& left,
-                            const std::vector<uint64_t>& right) {
+Result<size_t> check_frames(const fs::path& dir, const std::vector<FrameFile>& left_files,
+                            const std::vector<FrameFile>& right_files, std::string_view ext) {
+    std::vector<uint64_t> left, right;
+    for (const FrameFile& f : left_files)
+        left.push_back(f.index);
+    for (const FrameFile& f : right_files)
+        right.push_back(f.index);
     const auto missing = [&](const char* side, uint64_t index, const std::string& why) {
-        return make_error(Errc::not_found, (dir / side / frame_file_name(index, kPng)).string() +
+        return make_error(Errc::not_found, (dir / side / frame_file_name(index, ext)).string() +
                                                ": missing (" + why + ")");
     };
     size_t i = 0, j = 0;
     while (i < left.size() || j < right.size()) {
         if (j == right.size() || (i < left.size() && left[i] < right[j])) {
             return missing("right", left[i],
-                           "left/" + frame_file_name(left[i], kPng) + " has no pair");
+                           "left/" + frame_file_name(left[i], ext) + " has no pair");
         }
         if (i == left.size() || right[j] < left[i]) {
             return missing("left", right[j],
-                           "right/" + frame_file_name(right[j], kPng) + " has no pair");
+                           "right/" + frame_file_name(right[j], ext) + " has no pair");
         }
         ++i;
         ++j;
@@ -214,21 +409,30 @@ Result<size_t> check_frames(const fs::path& dir, const std::vector<uint64_t>& le
             return missing("left", k,
                            "frames are numbered 0, 1, 2, ... without gaps; the next present is "
                            "left/" +
-                               frame_file_name(left[k], kPng));
+                               frame_file_name(left[k], ext));
         }
     }
     return left.size();
 }
 
-Result<cv::Mat> read_png(const fs::path& file, const cv::Size& expected) {
+// Reads one frame file and checks it: the format's signature (and, for PGM, the whole header and
+// data length), then decodes it and checks type and size.
+Result<cv::Mat> read_image(const fs::path& file, const cv::Size& expected, ImageFormat format) {
     const std::string name = file.string();
     Result<std::string> bytes = detail::read_file(file, detail::kMaxImageFileBytes);
     if (!bytes)
         return bytes.error();
-    static constexpr unsigned char kSignature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
-    if (bytes->size() < sizeof kSignature ||
-        std::memcmp(bytes->data(), kSignature, sizeof kSignature) != 0) {
-        return make_error(Errc::parse_error, name + ": not a PNG file (no PNG signature)");
+    if (format == ImageFormat::png) {
+        static constexpr unsigned char kSignature[8] = {0x89, 'P',  'N',  'G',
+                                                        '\r', '\n', 0x1a, '\n'};
+        if (bytes->size() < sizeof kSignature ||
+            std::memcmp(bytes->data(), kSignature, sizeof kSignature) != 0) {
+            return make_error(Errc::parse_error, name + ": not a PNG file (no PNG signature)");
+        }
+    } else {
+        Result<detail::PgmHeader> header = detail::check_pgm(*bytes, name);
+        if (!header)
+            return header.error();
     }
     cv::Mat img;
     try {
@@ -239,8 +443,8 @@ Result<cv::Mat> read_png(const fs::path& file, const cv::Size& expected) {
                           name + ": cannot be decoded: " + detail::cv_error_text(e));
     }
     if (img.empty())
-        return make_error(Errc::parse_error,
-                          name + ": cannot be decoded (corrupt or truncated PNG)");
+        return make_error(Errc::parse_error, name + ": cannot be decoded (corrupt or truncated " +
+                                                 label_of(format) + ")");
     if (img.type() != CV_8UC1) {
         return make_error(Errc::parse_error,
                           name + ": must be 8-bit single-channel (grayscale), got " +
@@ -278,6 +482,7 @@ struct TakeWriter::Impl {
     fs::path dir;      // the finished take's name
     fs::path partial;  // DIR.partial, where it is written
     StereoCalibration calib;
+    ImageFormat format = ImageFormat::png;
     std::ofstream frames_csv;
     uint64_t count = 0;
     bool finished = false;
@@ -293,7 +498,8 @@ uint64_t TakeWriter::frames_written() const {
 
 Result<std::unique_ptr<TakeWriter>> TakeWriter::create(const fs::path& dir,
                                                        const StereoCalibration& calib,
-                                                       const FabricInfo& fabric) {
+                                                       const FabricInfo& fabric,
+                                                       const TakeWriterOptions& options) {
     try {
         fs::path final_dir = dir;
         if (!final_dir.has_filename())
@@ -308,7 +514,13 @@ Result<std::unique_ptr<TakeWriter>> TakeWriter::create(const fs::path& dir,
             detail::format_fabric_yaml(fabric, (final_dir / "fabric.yml").string());
         if (!fabric_yaml)
             return fabric_yaml.error();
-        Result<std::string> take_yaml = detail::format_take_yaml((final_dir / "take.yml").string());
+        if (options.format != ImageFormat::png && options.format != ImageFormat::pgm) {
+            return make_error(Errc::invalid_argument,
+                              final_dir.string() + ": unknown image format " +
+                                  std::to_string(static_cast<int>(options.format)));
+        }
+        Result<std::string> take_yaml =
+            detail::format_take_yaml(options.format, (final_dir / "take.yml").string());
         if (!take_yaml)
             return take_yaml.error();
 
@@ -355,6 +567,7 @@ Result<std::unique_ptr<TakeWriter>> TakeWriter::create(const fs::path& dir,
         impl->dir = final_dir;
         impl->partial = partial;
         impl->calib = calib;
+        impl->format = options.format;
         impl->frames_csv.open(partial / "frames.csv", std::ios::binary | std::ios::trunc);
         impl->frames_csv << detail::kFramesCsvHeader << '\n';
         impl->frames_csv.flush();
@@ -396,21 +609,28 @@ Status TakeWriter::write_frame(const FrameMeta& meta, const cv::Mat& left, const
                 }
             }
         }
-        // Fast deflate: the box writes at camera rate; size matters less than keeping up.
-        const std::vector<int> params = {cv::IMWRITE_PNG_COMPRESSION, 1};
-        std::vector<uchar> png;
+        // PNG: fast deflate, the box writes at camera rate and size matters less than keeping up
+        // (still ~40 ms an image). PGM: binary P5 (OpenCV's default, asked for explicitly), no
+        // compression at all.
+        const bool pgm = d.format == ImageFormat::pgm;
+        const std::vector<int> params = pgm ? std::vector<int>{cv::IMWRITE_PXM_BINARY, 1}
+                                            : std::vector<int>{cv::IMWRITE_PNG_COMPRESSION, 1};
+        const std::string_view ext = ext_of(d.format);
+        const std::string what = std::string(label_of(d.format)) + " encoding failed";
+        std::vector<uchar> encoded;
         for (const auto& [side, img] : {std::pair<const char*, const cv::Mat*>{"left", &left},
                                         std::pair<const char*, const cv::Mat*>{"right", &right}}) {
-            const fs::path file = d.partial / side / frame_file_name(meta.index, kPng);
+            const fs::path file = d.partial / side / frame_file_name(meta.index, ext);
             try {
-                if (!cv::imencode(".png", *img, png, params))
-                    return make_error(Errc::internal, file.string() + ": PNG encoding failed");
+                if (!cv::imencode(std::string(ext), *img, encoded, params))
+                    return make_error(Errc::internal, file.string() + ": " + what);
             } catch (const cv::Exception& e) {
-                return make_error(Errc::internal, file.string() + ": PNG encoding failed: " +
-                                                      detail::cv_error_text(e));
+                return make_error(Errc::internal,
+                                  file.string() + ": " + what + ": " + detail::cv_error_text(e));
             }
             if (Status s = detail::write_file(
-                    file, std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
+                    file, std::string_view(reinterpret_cast<const char*>(encoded.data()),
+                                           encoded.size()));
                 !s) {
                 return s;
             }
@@ -488,6 +708,7 @@ struct TakeReader::Impl {
     StereoCalibration calib;
     FabricInfo fabric;
     std::vector<FrameMeta> meta;  // one per frame; index only when there is no frames.csv
+    ImageFormat format = ImageFormat::png;
     bool has_metadata = false;
     bool has_ground_truth = false;
 };
@@ -513,6 +734,9 @@ bool TakeReader::has_metadata() const {
 bool TakeReader::has_ground_truth() const {
     return impl_->has_ground_truth;
 }
+ImageFormat TakeReader::image_format() const {
+    return impl_->format;
+}
 
 const FrameMeta& TakeReader::meta(size_t index) const {
     // Precondition index < frame_count(). Past it, an all-zero record rather than an exception
@@ -531,13 +755,15 @@ Result<std::unique_ptr<TakeReader>> TakeReader::open(const fs::path& dir) {
 
         // take.yml first: a newer version may lay out the rest differently.
         const fs::path take_yml = dir / "take.yml";
+        std::optional<ImageFormat> stated_format;
         if (fs::exists(fs::symlink_status(take_yml, ec))) {
             Result<std::string> text = detail::read_file(take_yml, detail::kMaxYamlBytes);
             if (!text)
                 return text.error();
-            Result<int> version = detail::parse_take_yaml(*text, take_yml.string());
-            if (!version)
-                return version.error();
+            Result<detail::TakeYaml> take = detail::parse_take_yaml(*text, take_yml.string());
+            if (!take)
+                return take.error();
+            stated_format = take->image_format;
         }
         Result<StereoCalibration> calib = read_calibration(dir / "calib.yml");
         if (!calib)
@@ -553,13 +779,18 @@ Result<std::unique_ptr<TakeReader>> TakeReader::open(const fs::path& dir) {
             return fabric.error();
         d->fabric = *fabric;
 
-        Result<std::vector<uint64_t>> left = list_frames(dir, "left");
+        Result<std::vector<FrameFile>> left = list_frames(dir, "left");
         if (!left)
             return left.error();
-        Result<std::vector<uint64_t>> right = list_frames(dir, "right");
+        Result<std::vector<FrameFile>> right = list_frames(dir, "right");
         if (!right)
             return right.error();
-        Result<size_t> count = check_frames(dir, *left, *right);
+        Result<ImageFormat> format = frames_format(dir, *left, *right, stated_format, take_yml);
+        if (!format)
+            return format.error();
+        d->format = *format;
+        const std::string_view ext = ext_of(d->format);
+        Result<size_t> count = check_frames(dir, *left, *right, ext);
         if (!count)
             return count.error();
 
@@ -584,7 +815,7 @@ Result<std::unique_ptr<TakeReader>> TakeReader::open(const fs::path& dir) {
                                   frames_csv.string() + ":" + std::to_string(*count + 2) +
                                       ": a row for frame " + std::to_string(*count) +
                                       ", but the take has " + std::to_string(*count) +
-                                      " frames (no left/" + frame_file_name(*count, kPng) + ")");
+                                      " frames (no left/" + frame_file_name(*count, ext) + ")");
             }
             d->meta = std::move(*rows);
             d->has_metadata = true;
@@ -611,11 +842,11 @@ Result<TakeFrame> TakeReader::read_frame(size_t index) const {
         }
         TakeFrame frame;
         frame.meta = d.meta[index];
-        const std::string name = frame_file_name(index, kPng);
-        Result<cv::Mat> left = read_png(d.dir / "left" / name, d.calib.image_size);
+        const std::string name = frame_file_name(index, ext_of(d.format));
+        Result<cv::Mat> left = read_image(d.dir / "left" / name, d.calib.image_size, d.format);
         if (!left)
             return left.error();
-        Result<cv::Mat> right = read_png(d.dir / "right" / name, d.calib.image_size);
+        Result<cv::Mat> right = read_image(d.dir / "right" / name, d.calib.image_size, d.format);
         if (!right)
             return right.error();
         frame.left = std::move(*left);

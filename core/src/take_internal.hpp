@@ -6,6 +6,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -54,8 +55,24 @@ Status validate_calibration(const StereoCalibration& calib, const std::string& f
 // fabric.yml and take.yml from memory.
 Result<FabricInfo> parse_fabric_yaml(std::string_view text, const std::string& file);
 Result<std::string> format_fabric_yaml(const FabricInfo& fabric, const std::string& file);
-Result<int> parse_take_yaml(std::string_view text, const std::string& file);  // the version
-Result<std::string> format_take_yaml(const std::string& file);
+struct TakeYaml {
+    int version = 1;                          // skincap_take_version
+    std::optional<ImageFormat> image_format;  // image_format, if the file states it
+};
+Result<TakeYaml> parse_take_yaml(std::string_view text, const std::string& file);
+Result<std::string> format_take_yaml(ImageFormat format, const std::string& file);
+// "png" or "pgm", as take.yml spells it (and the frames' extension without the dot).
+const char* image_format_name(ImageFormat format);
+
+// A frame file in PGM: binary netpbm (P5), maxval 255, exactly width * height bytes of pixels
+// after the header. Checked here rather than left to OpenCV, which reads maxval 100 unscaled as
+// 8-bit and prints to stderr on truncated data.
+struct PgmHeader {
+    int width = 0, height = 0;
+    int maxval = 0;
+    size_t data_offset = 0;  // where the pixels start
+};
+Result<PgmHeader> check_pgm(std::string_view bytes, const std::string& file);
 
 // Opens YAML text with cv::FileStorage, converting its exceptions to an Error naming `file`.
 // A missing "%YAML" first line is supplied (hand-written files rarely have it; OpenCV needs it to

@@ -987,6 +987,86 @@ const std::vector<cv::Point2f>& Tracker::image_points(int view) const {
 const std::vector<uint8_t>& Tracker::found(int view) const {
     return impl_->found[size_t(view & 1)];
 }
+TrackerSnapshot Tracker::snapshot() const {
+    const Impl& m = *impl_;
+    TrackerSnapshot s;
+    const size_t n = m.topo->vertex_count();
+    s.frames = m.frames;
+    s.grid_uv = m.topo->grid_uv;
+    s.pos_mm.resize(n);
+    for (size_t i = 0; i < n; ++i)
+        s.pos_mm[i] = cv::Point3f(m.X1[i]);
+    s.state = m.prev_state;
+    s.state.resize(n, 0);
+    for (size_t v = 0; v < 2; ++v) {
+        s.px[v] = m.px[v];
+        s.found[v] = m.found[v];
+        s.polarity[v] = m.pol[v];
+        s.bright[v] = m.bright[v];
+    }
+    return s;
+}
+
+Status Tracker::restore(const TrackerSnapshot& s) {
+    Impl& m = *impl_;
+    const size_t n = s.vertex_count();
+    const auto& rest_uv = m.topo->grid_uv;
+    bool sizes = s.pos_mm.size() == n && s.state.size() == n;
+    for (size_t v = 0; v < 2; ++v)
+        sizes = sizes && s.px[v].size() == n && s.found[v].size() == n &&
+                s.polarity[v].size() == n && s.bright[v].size() == n;
+    if (!sizes)
+        return make_error(Errc::invalid_argument, "tracker snapshot: per-vertex arrays of " +
+                                                      std::to_string(n) +
+                                                      " vertices differ in size");
+    if (m.frames != 0 || n < rest_uv.size() ||
+        !std::equal(rest_uv.begin(), rest_uv.end(), s.grid_uv.begin()))
+        return make_error(Errc::invalid_argument,
+                          "tracker snapshot: not of this rest model (its first vertices differ), "
+                          "or the tracker has tracked already");
+    std::unordered_set<int64_t> seen;
+    for (size_t i = 0; i < n; ++i) {
+        if (!seen.insert(uv_key(s.grid_uv[i])).second)
+            return make_error(Errc::invalid_argument,
+                              "tracker snapshot: grid corner (" + std::to_string(s.grid_uv[i].x) +
+                                  "," + std::to_string(s.grid_uv[i].y) + ") twice");
+        const cv::Point3f& X = s.pos_mm[i];
+        if (!std::isfinite(X.x) || !std::isfinite(X.y) || !std::isfinite(X.z) ||
+            s.state[i] >= kVertexStateCount)
+            return make_error(
+                Errc::invalid_argument,
+                "tracker snapshot: vertex " + std::to_string(i) + ": bad position or state");
+    }
+    // Rebuild every per-vertex array as the lattice had grown, then take the last frame's values.
+    const size_t rest_n = rest_uv.size();
+    m.X1.clear(), m.X2.clear(), m.has1.clear(), m.has2.clear(), m.prev_state.clear();
+    m.last_len.clear(), m.last_len_frame.clear(), m.offset3.clear(), m.has_offset3.clear();
+    for (size_t v = 0; v < 2; ++v) {
+        m.pol[v].clear(), m.bright[v].clear(), m.px[v].clear(), m.px_old[v].clear();
+        m.found[v].clear(), m.found_old[v].clear(), m.offset[v].clear(), m.has_offset[v].clear();
+    }
+    m.known.clear();
+    m.index_of.clear();
+    for (size_t i = 0; i < n; ++i) {
+        const cv::Point2f p[2] = {s.px[0][i], s.px[1][i]};
+        const int8_t pol[2] = {s.polarity[0][i], s.polarity[1][i]};
+        const uint16_t angle[2] = {s.bright[0][i], s.bright[1][i]};
+        m.add_vertex(cv::Point3d(s.pos_mm[i]), p, pol, angle);
+        m.known.insert(uv_key(s.grid_uv[i]));
+        m.index_of[uv_key(s.grid_uv[i])] = i;
+        m.prev_state[i] = s.state[i];
+        for (size_t v = 0; v < 2; ++v)
+            m.found[v][i] = s.found[v][i] ? 1 : 0;
+    }
+    if (n != rest_n)
+        m.topo = std::make_shared<MeshTopology>(MeshTopology::from_grid(s.grid_uv));
+    m.ext_wait.clear();
+    m.prev_img[0].release();
+    m.prev_img[1].release();
+    m.frames = s.frames;
+    return {};
+}
+
 double Tracker::mu_mm() const {
     return impl_->mu;
 }

@@ -53,6 +53,10 @@ double real(const YAML::Node& n, const std::string& key, double lo, double hi) {
     return v;
 }
 
+bool flag(const YAML::Node& n, const std::string& key) {
+    return scalar<bool>(n, key, "true or false");
+}
+
 std::string text(const YAML::Node& n, const std::string& key) {
     return scalar<std::string>(n, key, "a string");
 }
@@ -203,6 +207,58 @@ DaemonConfig parse(const YAML::Node& root) {
                   {{"pairs", [&](auto& v, auto& kk) { c.queues.pairs = u32(v, kk, 1, 64); }},
                    {"record", [&](auto& v, auto& kk) { c.queues.record = u32(v, kk, 1, 1024); }}});
           }},
+         {"rest",
+          [&](const YAML::Node& n, const std::string& k) {
+              section(n, k,
+                      {{"at_start",
+                        [&](auto& v, auto& kk) {
+                            const auto t = text(v, kk);
+                            if (t != "learn" && t != "wait")
+                                throw Bad{kk, "must be learn or wait, got '" + t + "'"};
+                            c.rest.learn_at_start = t == "learn";
+                        }},
+                       {"attempt_ms",
+                        [&](auto& v, auto& kk) { c.rest.attempt_ms = u32(v, kk, 100, 60'000); }}});
+          }},
+         {"tracking_state",
+          [&](const YAML::Node& n, const std::string& k) {
+              auto& s = c.tracking_state;
+              section(n, k,
+                      {{"save_period_ms",
+                        [&](auto& v, auto& kk) { s.save_period_ms = u32(v, kk, 0, 3'600'000); }},
+                       {"resume_max_age_s",
+                        [&](auto& v, auto& kk) { s.resume_max_age_s = u32(v, kk, 0, 86'400); }}});
+          }},
+         {"control",
+          [&](const YAML::Node& n, const std::string& k) {
+              section(n, k,
+                      {{"key_file", [&](auto& v, auto& kk) { c.control.key_file = text(v, kk); }},
+                       {"listen", [&](auto& v, auto& kk) {
+                            c.control.listen = text(v, kk);
+                            // Port 0: an ephemeral port, logged at start (tests).
+                            const bool ephemeral =
+                                c.control.listen.size() > 2 && c.control.listen.ends_with(":0");
+                            if (!ephemeral)
+                                check_endpoint(c.control.listen, kk);
+                        }}});
+          }},
+         {"panel",
+          [&](const YAML::Node& n, const std::string& k) {
+              auto& s = c.panel;
+              section(
+                  n, k,
+                  {{"enabled", [&](auto& v, auto& kk) { s.enabled = flag(v, kk); }},
+                   {"chip", [&](auto& v, auto& kk) { s.chip = text(v, kk); }},
+                   {"button_line", [&](auto& v, auto& kk) { s.button_line = u32(v, kk, 0, 1023); }},
+                   {"led_line", [&](auto& v, auto& kk) { s.led_line = u32(v, kk, 0, 1023); }},
+                   {"button_active_low",
+                    [&](auto& v, auto& kk) { s.button_active_low = flag(v, kk); }},
+                   {"led_active_low", [&](auto& v, auto& kk) { s.led_active_low = flag(v, kk); }},
+                   {"long_press_ms",
+                    [&](auto& v, auto& kk) { s.long_press_ms = u32(v, kk, 300, 10'000); }},
+                   {"rest_countdown_s",
+                    [&](auto& v, auto& kk) { s.rest_countdown_s = u32(v, kk, 0, 30); }}});
+          }},
          {"fabric_square_mm",
           [&](const YAML::Node& n, const std::string& k) {
               c.fabric_square_mm = real(n, k, 1, 100);
@@ -215,6 +271,14 @@ DaemonConfig parse(const YAML::Node& root) {
           }},
          {"record_dir",
           [&](const YAML::Node& n, const std::string& k) { c.record_dir = text(n, k); }},
+         {"record_at_start",
+          [&](const YAML::Node& n, const std::string& k) { c.record_at_start = flag(n, k); }},
+         {"record_format",
+          [&](const YAML::Node& n, const std::string& k) {
+              c.record_format = text(n, k);
+              if (c.record_format != "png" && c.record_format != "pgm")
+                  throw Bad{k, "must be png or pgm, got '" + c.record_format + "'"};
+          }},
          {"health_period_ms",
           [&](const YAML::Node& n, const std::string& k) {
               c.health_period_ms = u32(n, k, 100, 3'600'000);
@@ -222,6 +286,13 @@ DaemonConfig parse(const YAML::Node& root) {
          {"max_frames", [&](const YAML::Node& n, const std::string& k) {
               c.max_frames = u32(n, k, 0, UINT32_MAX);
           }}});
+    if (c.record_at_start && c.record_dir.empty())
+        throw Bad{"record_at_start", "needs record_dir"};
+    if (c.panel.enabled && c.panel.button_line == c.panel.led_line)
+        throw Bad{"panel.led_line", "must differ from panel.button_line"};
+    if (c.panel.enabled && c.panel.chip == c.trigger.chip &&
+        (c.panel.button_line == c.trigger.line || c.panel.led_line == c.trigger.line))
+        throw Bad{"panel", "a panel line is the trigger line (trigger.line)"};
     if (c.sim.faults.jitter_us * 2e-6 >= 1.0 / c.trigger.rate_hz)
         throw Bad{"sim.faults.jitter_us", "must be below half the trigger period"};
     if (c.queues.pairs >= c.cameras.buffers)

@@ -2,10 +2,12 @@
 
 #include <algorithm>
 #include <chrono>
+#include <condition_variable>
 #include <cstdio>
 #include <ctime>
 #include <mutex>
 #include <optional>
+#include <regex>
 #include <thread>
 #include <vector>
 
@@ -37,30 +39,27 @@ namespace {
 namespace fs = std::filesystem;
 using std::chrono::milliseconds;
 
-constexpr int64_t kSensorLatencyNs = 150'000;  // trigger edge -> sensor timestamp (IMX296)
-constexpr size_t kWindow = 1000;               // latency / step-time samples kept
+constexpr size_t kWindow = 1000;  // latency / step-time samples kept
+constexpr const char* kRestFile = "rest_model.yml";
+constexpr const char* kTrackerFile = "tracker_state.yml";
 
-core::PairingConfig pairing_config(double rate_hz) {
-    core::PairingConfig p;
-    p.expected_latency_ns = kSensorLatencyNs;
-    // Wide enough for trigger and timestamp jitter, well below half a period.
-    p.tolerance_ns = std::min<int64_t>(2'000'000, static_cast<int64_t>(0.2e9 / rate_hz));
-    // Undecided edges hold the other camera's frames, and so its buffers: while one camera is
-    // stalled, a deep pending list would starve the other of buffers (pairs queue + pending <
-    // cameras.buffers). 4 edges is 67 ms at 60 Hz, far more than a frame's delivery takes.
-    p.max_pending_edges = 4;
-    p.max_pending_frames = 3;
-    p.max_ready_pairs = 8;
-    // A complete pair goes to the core at once (a duplicate frame arriving later is only
-    // counted): waiting one edge to settle would cost a whole frame period of latency.
-    p.settle_edges = 0;
-    return p;
-}
-
-// What the recorder writes: the pair's images copied (the camera's buffers go back at once).
+// What the recorder writes: the pair's images copied (the camera's buffers go back at once), and
+// the take it belongs to (pairs still queued when a take ends are not written into the next).
 struct RecordItem {
+    uint64_t take_gen = 0;
     core::FrameMeta meta;
     cv::Mat left, right;
+};
+
+// A rest pose capture in progress. id 0: the one at start (rest.at_start: learn), which tries
+// until a pair shows the fabric.
+struct RestRequest {
+    bool active = false;
+    uint64_t id = 0;
+    int64_t not_before_ns = 0;        // pairs triggered earlier are not used [ns, clock]
+    int64_t deadline_ns = INT64_MAX;  // fails when nothing was learned by then
+    uint64_t tries = 0;
+    std::string last_error;
 };
 
 std::string utc_stamp() {
@@ -80,7 +79,42 @@ int64_t pct(std::vector<int64_t> v, double p) {
     return v[k];
 }
 
+// The core's rest-model errors (core/src/rest_model.cpp, lattice.cpp) in the technician's terms.
+std::string rest_reason(const std::string& message) {
+    if (message.find("ambiguous") != std::string::npos)
+        return "stereo registration ambiguous";
+    if (message.find("no fabric: only") != std::string::npos)
+        return "too few corners";
+    if (message.find("no fabric") != std::string::npos)
+        return "no fabric seen";
+    return "stereo registration failed";
+}
+
+void lower_priority(const char* who) {
+    // Linux nice values are per thread: this thread takes what CPU capture and core leave.
+    if (::setpriority(PRIO_PROCESS, id_t(::syscall(SYS_gettid)), 10) != 0)
+        spdlog::warn("{}: could not lower its priority", who);
+}
+
 }  // namespace
+
+const char* mode_name(Mode m) {
+    switch (m) {
+        case Mode::starting:
+            return "starting";
+        case Mode::idle:
+            return "idle";
+        case Mode::waiting_rest:
+            return "waiting for rest pose";
+        case Mode::tracking:
+            return "tracking";
+        case Mode::recording:
+            return "recording";
+        case Mode::stopped:
+            return "stopped";
+    }
+    return "?";
+}
 
 struct Pipeline::Impl {
     DaemonConfig cfg;
@@ -95,12 +129,12 @@ struct Pipeline::Impl {
     core::StereoCalibration calib;
     core::FabricInfo fabric;
     std::unique_ptr<hal::PairedCapture> capture;
-    std::unique_ptr<net::MeshPublisher> publisher;
-    std::unique_ptr<core::TakeWriter> writer;
+    std::unique_ptr<net::MeshPublisher> publisher;  // the core thread's
 
     BoundedQueue<hal::StereoFrame> pairs{4};
     BoundedQueue<RecordItem> records{16};
-    std::thread capture_thread, core_thread, record_thread;
+    BoundedQueue<core::TrackerSnapshot> snapshots{1};  // to the state writer; the newest wins
+    std::thread capture_thread, core_thread, record_thread, persist_thread;
     std::atomic<bool> stop_requested{false}, capture_done{false}, started{false}, stopped{false};
     std::atomic<bool> first_published{false};
 
@@ -108,11 +142,23 @@ struct Pipeline::Impl {
     core::Scorer scorer;
     bool scoring = false;
 
-    mutable std::mutex mu;  // guards health and the sample windows
+    mutable std::mutex mu;  // guards everything below up to the take's writer
     Health h;
+    core::PairingCounters pairing;  // the capture thread's, copied after each poll
     std::vector<int64_t> latency_ns, step_ns;
-    int64_t first_trigger_ns = -1;
     size_t sample_next = 0;
+    RestRequest rest_req;
+    uint64_t rest_next_id = 1, rest_done_id = 0;
+    RestOutcome rest_done;
+    std::condition_variable rest_cv;
+    std::unique_ptr<net::MeshPublisher> next_publisher;  // set_stream_destination -> core thread
+    uint64_t take_gen = 0;
+
+    std::mutex ops;      // one operation (rest, start, stop, destination) at a time
+    std::mutex take_mu;  // the take's writer: the recorder writes under it, stop_take finishes it
+    std::unique_ptr<core::TakeWriter> writer;
+    std::atomic<bool> recording{false}, streaming{true}, recorder_busy{false};
+    std::atomic<uint64_t> record_gen{0};
 
     explicit Impl(const DaemonConfig& c)
         : cfg(c), pairs(c.queues.pairs), records(c.queues.record) {}
@@ -120,11 +166,15 @@ struct Pipeline::Impl {
     Status build_sim();
     Status build_hardware();
     Status open_outputs();
+    Result<std::unique_ptr<net::MeshPublisher>> open_publisher(const std::string& destination);
     void capture_loop();
+    void push_pairs();
     void core_loop();
     void record_loop();
-    Status load_or_learn_rest(const hal::StereoFrame& p, std::unique_ptr<core::Tracker>& tracker,
-                              uint64_t& next_index);
+    void persist_loop();
+    void resume(std::unique_ptr<core::Tracker>& tracker, uint64_t& next_index);
+    bool try_rest(const hal::StereoFrame& p, std::unique_ptr<core::Tracker>& tracker);
+    void finish_rest(uint64_t id, RestOutcome o);
     void count(const std::function<void(Health&)>& f) {
         std::lock_guard<std::mutex> lock(mu);
         f(h);
@@ -166,7 +216,7 @@ Status Pipeline::Impl::build_sim() {
     rc.trigger.faults.seed = cfg.sim.seed;
     rc.trigger.faults.jitter_ns = int64_t(f.jitter_us * 1000.0);
     for (auto* cam : {&rc.left, &rc.right}) {
-        cam->latency_ns = kSensorLatencyNs;
+        cam->latency_ns = hal::kTriggerToTimestampNs;
         cam->timestamp_jitter_ns = 20'000;
         cam->faults.drop_probability = f.drop_probability;
         cam->faults.seed = cfg.sim.seed * 2 + (cam == &rc.left ? 1 : 2);
@@ -254,33 +304,52 @@ Status Pipeline::Impl::build_hardware() {
 #endif
 }
 
-Status Pipeline::Impl::open_outputs() {
-    std::error_code ec;
-    fs::create_directories(cfg.state_dir, ec);
-    if (ec)
-        return make_error(Errc::io_error, "state_dir " + cfg.state_dir.string() +
-                                              ": cannot create: " + ec.message());
+Result<std::unique_ptr<net::MeshPublisher>> Pipeline::Impl::open_publisher(
+    const std::string& destination) {
     net::MeshPublisherOptions po;
-    po.transport.destination = cfg.stream.destination;
+    po.transport.destination = destination;
     po.transport.interface_address = cfg.stream.interface_address;
     po.encoder.keyframe_interval = cfg.stream.keyframe_interval;
     po.box_name = cfg.stream.box_name;
     po.frame_rate_mhz = uint32_t(cfg.trigger.rate_hz * 1000.0 + 0.5);
     auto pub = net::MeshPublisher::open(po, [this] { return clock.now_ns(); });
     if (!pub)
-        return make_error(pub.error().code, "stream.destination " + cfg.stream.destination + ": " +
-                                                pub.error().message);
+        return make_error(pub.error().code,
+                          "stream destination " + destination + ": " + pub.error().message);
+    return std::move(*pub);
+}
+
+Status Pipeline::Impl::open_outputs() {
+    std::error_code ec;
+    fs::create_directories(cfg.state_dir, ec);
+    if (ec)
+        return make_error(Errc::io_error, "state_dir " + cfg.state_dir.string() +
+                                              ": cannot create: " + ec.message());
+    auto pub = open_publisher(cfg.stream.destination);
+    if (!pub)
+        return pub.error();
     publisher = std::move(*pub);
+    h.stream_destination = cfg.stream.destination;
     if (!cfg.record_dir.empty()) {
         fs::create_directories(cfg.record_dir, ec);
-        const fs::path take = cfg.record_dir / (cfg.stream.box_name + "-" + utc_stamp());
-        auto w = core::TakeWriter::create(take, calib, fabric);
-        if (!w)
-            return make_error(w.error().code, "record_dir: " + w.error().message);
-        writer = std::move(*w);
-        spdlog::info("recording the raw take to {}", take.string());
+        if (ec)
+            return make_error(Errc::io_error, "record_dir " + cfg.record_dir.string() +
+                                                  ": cannot create: " + ec.message());
     }
     return {};
+}
+
+void Pipeline::Impl::push_pairs() {
+    while (auto p = capture->pop_pair()) {
+        const bool dropped = pairs.push(std::move(*p));
+        count([&](Health& x) {
+            ++x.paired;
+            x.pairs_dropped += dropped;
+        });
+    }
+    // The pairer belongs to this thread: health() reads this copy.
+    std::lock_guard<std::mutex> lock(mu);
+    pairing = capture->counters();
 }
 
 void Pipeline::Impl::capture_loop() {
@@ -292,13 +361,7 @@ void Pipeline::Impl::capture_loop() {
             spdlog::error("capture: {}", st.error().message);
             break;
         }
-        while (auto p = capture->pop_pair()) {
-            const bool dropped = pairs.push(std::move(*p));
-            count([&](Health& x) {
-                ++x.paired;
-                x.pairs_dropped += dropped;
-            });
-        }
+        push_pairs();
         // A finite pulse train (max_frames) ends the capture once its last frames are paired.
         const bool train_done =
             cfg.max_frames > 0 &&
@@ -309,23 +372,11 @@ void Pipeline::Impl::capture_loop() {
             const int64_t until = clock.now_ns() + int64_t(3e9 / cfg.trigger.rate_hz) + 20'000'000;
             while (clock.now_ns() < until) {
                 (void)capture->poll(1'000'000);
-                while (auto p = capture->pop_pair()) {
-                    const bool dropped = pairs.push(std::move(*p));
-                    count([&](Health& x) {
-                        ++x.paired;
-                        x.pairs_dropped += dropped;
-                    });
-                }
+                push_pairs();
             }
             (void)capture->poll(0);
             capture->flush();
-            while (auto p = capture->pop_pair()) {
-                const bool dropped = pairs.push(std::move(*p));
-                count([&](Health& x) {
-                    ++x.paired;
-                    x.pairs_dropped += dropped;
-                });
-            }
+            push_pairs();
             break;
         }
     }
@@ -333,67 +384,191 @@ void Pipeline::Impl::capture_loop() {
     pairs.close();
 }
 
-Status Pipeline::Impl::load_or_learn_rest(const hal::StereoFrame& p,
-                                          std::unique_ptr<core::Tracker>& tracker,
-                                          uint64_t& next_index) {
-    const fs::path file = cfg.state_dir / "rest_model.yml";
-    std::optional<core::RestModel> rest;
-    bool from_state = false;
-    if (fs::exists(file)) {
-        auto r = core::RestModel::load(file);
-        if (r) {
-            rest.emplace(std::move(*r));
-            from_state = true;
-        } else {
-            spdlog::warn("{}: {}; learning a new rest pose", file.string(), r.error().message);
-        }
-    }
+// At start: the rest model and, if recent, the tracker's snapshot from state_dir.
+void Pipeline::Impl::resume(std::unique_ptr<core::Tracker>& tracker, uint64_t& next_index) {
+    const fs::path rest_file = cfg.state_dir / kRestFile;
+    if (!fs::exists(rest_file))
+        return;
+    auto rest = core::RestModel::load(rest_file);
     if (!rest) {
-        count([](Health& x) { x.state = "waiting for rest pose"; });
-        auto r = core::rest_model_from_images(p.left.image(), p.right.image(), calib,
-                                              fabric.square_mm, {}, {});
-        if (!r)
-            return r.error();
-        if (auto st = r->save(file); !st)
-            spdlog::warn("rest model not persisted: {}", st.error().message);
-        rest.emplace(std::move(*r));
+        spdlog::warn("{}; a new rest pose is needed", rest.error().message);
+        return;
     }
     auto t = core::Tracker::create(*rest, calib, {});
-    if (!t)
-        return t.error();
+    if (!t) {
+        spdlog::warn("{}: {}; a new rest pose is needed", rest_file.string(), t.error().message);
+        return;
+    }
     tracker = std::move(*t);
-    // A resumed tracker starts from the rest positions as its previous frame: frame 0 is the
-    // rest pose itself only when it was just learned from this pair.
-    next_index = from_state ? 1 : 0;
-    spdlog::info(
-        "rest model {} ({} corners, mu {:.3f} mm, sigma {:.3f} mm)",
-        from_state ? "loaded from " + file.string() : "learned and saved to " + file.string(),
-        rest->topology->vertex_count(), rest->mu_mm, rest->sigma_mm);
+    // A tracker resumed from the rest model starts from the rest positions as its previous
+    // frame: its first frame is not the rest pose (frame 0).
+    next_index = 1;
+    bool from_snapshot = false;
+    const fs::path snap_file = cfg.state_dir / kTrackerFile;
+    std::error_code ec;
+    const auto written = fs::last_write_time(snap_file, ec);
+    if (!ec) {
+        const auto age = fs::file_time_type::clock::now() - written;
+        const double age_s = std::chrono::duration<double>(age).count();
+        if (age_s > double(cfg.tracking_state.resume_max_age_s)) {
+            spdlog::info(
+                "{} is {:.0f} s old (tracking_state.resume_max_age_s {}): tracking "
+                "starts from the rest model",
+                snap_file.string(), age_s, cfg.tracking_state.resume_max_age_s);
+        } else if (auto snap = core::load_tracker_snapshot(snap_file); !snap) {
+            spdlog::warn("{}; tracking starts from the rest model", snap.error().message);
+        } else if (auto st = tracker->restore(*snap); !st) {
+            spdlog::warn("{}: {}; tracking starts from the rest model", snap_file.string(),
+                         st.error().message);
+        } else {
+            next_index = snap->frames;
+            from_snapshot = true;
+            spdlog::info("tracking resumed from {} ({:.1f} s old, {} vertices, frame {})",
+                         snap_file.string(), age_s, snap->vertex_count(), snap->frames);
+        }
+    }
+    spdlog::info("rest model loaded from {} ({} corners, mu {:.3f} mm, sigma {:.3f} mm)",
+                 rest_file.string(), rest->topology->vertex_count(), rest->mu_mm, rest->sigma_mm);
     count([&](Health& x) {
-        x.rest_from_state = from_state;
-        x.state = "tracking";
+        x.rest_from_state = true;
+        x.tracking_from_state = from_snapshot;
+        x.rest_vertices = uint32_t(rest->topology->vertex_count());
+        x.rest_mu_mm = rest->mu_mm;
+        x.rest_sigma_mm = rest->sigma_mm;
     });
-    return {};
+}
+
+void Pipeline::Impl::finish_rest(uint64_t id, RestOutcome o) {
+    std::lock_guard<std::mutex> lock(mu);
+    rest_req.active = false;
+    rest_done_id = id;
+    ++h.rest_attempts;
+    h.rest_failures += !o.ok;
+    if (o.ok) {
+        h.rest_vertices = o.vertices;
+        h.rest_mu_mm = o.mu_mm;
+        h.rest_sigma_mm = o.sigma_mm;
+        h.rest_from_state = false;
+        h.tracking_from_state = false;
+    }
+    rest_done = std::move(o);
+    rest_cv.notify_all();
+}
+
+// One attempt of the rest request on pair p. True when a new tracker was made from it (p is then
+// its frame 0, the rest pose).
+bool Pipeline::Impl::try_rest(const hal::StereoFrame& p, std::unique_ptr<core::Tracker>& tracker) {
+    RestRequest req;
+    {
+        std::lock_guard<std::mutex> lock(mu);
+        req = rest_req;
+    }
+    if (!req.active || p.trigger_ns < req.not_before_ns)
+        return false;
+    auto r = core::rest_model_from_images(p.left.image(), p.right.image(), calib, fabric.square_mm,
+                                          {}, {});
+    std::unique_ptr<core::Tracker> fresh;
+    std::string error;
+    if (r) {
+        auto t = core::Tracker::create(*r, calib, {});
+        if (t)
+            fresh = std::move(*t);
+        else
+            error = t.error().message;
+    } else {
+        error = r.error().message;
+    }
+    const int64_t now = clock.now_ns();
+    if (!fresh) {
+        bool give_up = false;
+        {
+            std::lock_guard<std::mutex> lock(mu);
+            ++rest_req.tries;
+            rest_req.last_error = error;
+            give_up = now >= rest_req.deadline_ns;
+        }
+        if (give_up) {
+            RestOutcome o;
+            o.reason = rest_reason(error);
+            o.message = error;
+            spdlog::warn("rest pose: {} ({})", o.reason, error);
+            finish_rest(req.id, std::move(o));
+        } else if (req.id == 0 && req.tries % 60 == 0) {
+            spdlog::info("waiting for the rest pose: {}", error);
+        }
+        return false;
+    }
+    const fs::path file = cfg.state_dir / kRestFile;
+    if (auto st = r->save(file); !st)
+        spdlog::warn("rest model not persisted: {}", st.error().message);
+    // The old tracker's state describes the old rest model.
+    std::error_code ec;
+    fs::remove(cfg.state_dir / kTrackerFile, ec);
+    RestOutcome o;
+    o.ok = true;
+    o.vertices = uint32_t(r->topology->vertex_count());
+    cv::Point2i lo(INT32_MAX, INT32_MAX), hi(INT32_MIN, INT32_MIN);
+    for (const auto& uv : r->topology->grid_uv) {
+        lo = {std::min(lo.x, uv.x), std::min(lo.y, uv.y)};
+        hi = {std::max(hi.x, uv.x), std::max(hi.y, uv.y)};
+    }
+    o.cols = uint32_t(hi.x - lo.x + 1);
+    o.rows = uint32_t(hi.y - lo.y + 1);
+    o.mu_mm = r->mu_mm;
+    o.sigma_mm = r->sigma_mm;
+    spdlog::info(
+        "rest model learned and saved to {} ({} corners, {} x {} grid, mu {:.3f} mm, "
+        "sigma {:.3f} mm)",
+        file.string(), o.vertices, o.cols, o.rows, o.mu_mm, o.sigma_mm);
+    tracker = std::move(fresh);
+    finish_rest(req.id, std::move(o));
+    return true;
 }
 
 void Pipeline::Impl::core_loop() {
     std::unique_ptr<core::Tracker> tracker;
     uint64_t index = 0;
     core::MeshFrame mesh;
+    resume(tracker, index);
+    if (!tracker && cfg.rest.learn_at_start) {
+        std::lock_guard<std::mutex> lock(mu);
+        rest_req = RestRequest{};
+        rest_req.active = true;
+    }
+    const int64_t period_ns = int64_t(1e9 / cfg.trigger.rate_hz);
+    const int64_t save_period_ns = int64_t(cfg.tracking_state.save_period_ms) * 1'000'000;
+    int64_t ready_ns = -1;  // when the tracker last became ready after a (slow) rest capture
+    int64_t next_save_ns = 0;
     for (;;) {
+        {
+            std::lock_guard<std::mutex> lock(mu);
+            if (next_publisher)
+                publisher = std::move(next_publisher);
+        }
         auto p = pairs.pop(milliseconds(50));
+        const int64_t now = clock.now_ns();
         if (!p) {
             if (pairs.closed_and_empty())
                 break;
-            if (publisher)
-                publisher->poll_announce(clock.now_ns());
+            publisher->poll_announce(now);
+            // An asked rest capture with no frames at all still ends at its deadline.
+            std::unique_lock<std::mutex> lock(mu);
+            if (rest_req.active && rest_req.id != 0 && now >= rest_req.deadline_ns) {
+                RestOutcome o;
+                o.reason = rest_req.tries ? rest_reason(rest_req.last_error) : "no frames";
+                o.message = rest_req.tries ? rest_req.last_error : "no pair was captured";
+                const uint64_t id = rest_req.id;
+                lock.unlock();
+                finish_rest(id, std::move(o));
+            }
             continue;
         }
         const int64_t capture_ns = p->left.timestamp_ns() + int64_t(p->left.exposure_us()) * 500;
         const int64_t trigger_ns = p->trigger_ns;
         const uint64_t trigger_seq = p->trigger_seq;
-        if (writer) {
+        if (recording) {
             RecordItem r;
+            r.take_gen = record_gen;
             r.meta.trigger_seq = p->trigger_seq;
             r.meta.trigger_ns = p->trigger_ns;
             r.meta.left_ts_ns = p->left.timestamp_ns();
@@ -406,12 +581,17 @@ void Pipeline::Impl::core_loop() {
             const bool dropped = records.push(std::move(r));
             count([&](Health& x) { x.record_dropped += dropped; });
         }
-        if (!tracker) {
-            if (auto st = load_or_learn_rest(*p, tracker, index); !st) {
-                spdlog::warn("rest pose: {} (trying the next frame)", st.error().message);
-                count([](Health& x) { ++x.track_errors; });
-                continue;
-            }
+        bool rest_pair = false;
+        if (try_rest(*p, tracker)) {
+            rest_pair = true;
+            index = 0;
+            ready_ns = clock.now_ns();
+        }
+        // No rest model; or a pair that queued while the rest pose was learned (stale: tracking
+        // starts with the live frames, and the latency stays a frame's).
+        if (!tracker || (!rest_pair && ready_ns >= 0 && trigger_ns + period_ns < ready_ns)) {
+            count([](Health& x) { ++x.untracked; });
+            continue;
         }
         const int64_t t0 = clock.now_ns();
         auto st = tracker->track(p->left.image(), p->right.image(), index++, capture_ns, mesh);
@@ -423,15 +603,19 @@ void Pipeline::Impl::core_loop() {
             continue;
         }
         net::FrameMeta meta;
-        Health snap;
-        {
-            std::lock_guard<std::mutex> lock(mu);
-            snap = h;
-        }
         meta.processing_latency_ns = t1 - capture_ns;
-        meta.dropped_frames = uint32_t(snap.camera_drops + snap.pairs_dropped);
-        meta.unpaired_frames = uint32_t(snap.unpaired);
-        const bool sent = publisher->publish(mesh, meta);
+        {
+            const auto l = rig->camera(0).counters(), r = rig->camera(1).counters();
+            std::lock_guard<std::mutex> lock(mu);
+            meta.dropped_frames = uint32_t(l.dropped_no_buffer + l.dropped_other +
+                                           l.missed_triggers + r.dropped_no_buffer +
+                                           r.dropped_other + r.missed_triggers + h.pairs_dropped);
+            meta.unpaired_frames =
+                uint32_t(pairing.dropped_missing_left + pairing.dropped_missing_right +
+                         pairing.dropped_missing_both + pairing.unmatched_frames + pairing.late);
+        }
+        const bool stream = streaming;
+        const bool sent = stream && publisher->publish(mesh, meta);
         publisher->poll_announce(clock.now_ns());
         const int64_t t2 = clock.now_ns();
         if (sent)
@@ -445,6 +629,10 @@ void Pipeline::Impl::core_loop() {
             else
                 scorer.add(mesh, gt);
         }
+        if (save_period_ns > 0 && t2 >= next_save_ns) {
+            next_save_ns = t2 + save_period_ns;
+            snapshots.push(tracker->snapshot());
+        }
         std::lock_guard<std::mutex> lock(mu);
         if (scoring) {
             const auto& sc = scorer.summary();
@@ -455,15 +643,10 @@ void Pipeline::Impl::core_loop() {
         }
         ++h.tracked;
         h.published += sent;
-        h.publish_failures += !sent;
+        h.publish_failures += stream && !sent;
+        h.unstreamed += !stream;
         h.vertices = uint32_t(mesh.pos_mm.size());
         h.latency_max_ns = std::max(h.latency_max_ns, t2 - trigger_ns);
-        // Percentiles in steady state: the frames that queued behind the rest pose's learning
-        // (the first second) are in latency_max_ns only.
-        if (first_trigger_ns < 0)
-            first_trigger_ns = trigger_ns;
-        if (trigger_ns - first_trigger_ns < 1'000'000'000)
-            continue;
         if (latency_ns.size() < kWindow) {
             latency_ns.push_back(t2 - trigger_ns);
             step_ns.push_back(t1 - t0);
@@ -473,14 +656,25 @@ void Pipeline::Impl::core_loop() {
             sample_next = (sample_next + 1) % kWindow;
         }
     }
+    // The last state, for a restart that comes soon.
+    if (tracker && cfg.tracking_state.save_period_ms > 0)
+        snapshots.push(tracker->snapshot());
+    snapshots.close();
     records.close();
+    std::unique_lock<std::mutex> lock(mu);
+    if (rest_req.active) {
+        const uint64_t id = rest_req.id;
+        lock.unlock();
+        RestOutcome o;
+        o.reason = "stopped";
+        o.message = "the capture stopped";
+        finish_rest(id, std::move(o));
+    }
 }
 
 void Pipeline::Impl::record_loop() {
-    // PNG encoding is the heaviest work on the box and the least urgent: below the capture and
-    // the core (Linux nice values are per thread), it takes what CPU they leave.
-    if (::setpriority(PRIO_PROCESS, id_t(::syscall(SYS_gettid)), 10) != 0)
-        spdlog::warn("recorder: could not lower its priority");
+    // Image encoding is the heaviest work on the box and the least urgent.
+    lower_priority("recorder");
     for (;;) {
         auto r = records.pop(milliseconds(100));
         if (!r) {
@@ -488,9 +682,18 @@ void Pipeline::Impl::record_loop() {
                 break;
             continue;
         }
+        recorder_busy = true;
+        std::lock_guard<std::mutex> lock(take_mu);
+        if (!writer || r->take_gen != record_gen) {
+            // Queued before its take ended.
+            recorder_busy = false;
+            count([](Health& x) { ++x.record_dropped; });
+            continue;
+        }
         // Pairs the queue dropped leave no gap in the take's numbering; their trigger_seq does.
         r->meta.index = writer->frames_written();
         auto st = writer->write_frame(r->meta, r->left, r->right);
+        recorder_busy = false;
         count([&](Health& x) {
             x.recorded += bool(st);
             x.record_errors += !st;
@@ -498,8 +701,26 @@ void Pipeline::Impl::record_loop() {
         if (!st)
             spdlog::error("recorder: {}", st.error().message);
     }
-    if (auto st = writer->finish(); !st)
-        spdlog::error("recorder: {}", st.error().message);
+}
+
+void Pipeline::Impl::persist_loop() {
+    lower_priority("state writer");
+    const fs::path file = cfg.state_dir / kTrackerFile;
+    for (;;) {
+        auto s = snapshots.pop(milliseconds(200));
+        if (!s) {
+            if (snapshots.closed_and_empty())
+                break;
+            continue;
+        }
+        auto st = core::save_tracker_snapshot(file, *s);
+        count([&](Health& x) {
+            x.state_saves += bool(st);
+            x.state_save_errors += !st;
+        });
+        if (!st)
+            spdlog::warn("tracking state not saved: {}", st.error().message);
+    }
 }
 
 Pipeline::Pipeline(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -509,13 +730,13 @@ Pipeline::~Pipeline() {
 
 Result<std::unique_ptr<Pipeline>> Pipeline::create(const DaemonConfig& config) {
     auto impl = std::make_unique<Impl>(config);
-    impl->h.state = "starting";
     if (auto st = config.backend == Backend::sim ? impl->build_sim() : impl->build_hardware(); !st)
         return st.error();
     if (auto st = impl->open_outputs(); !st)
         return st.error();
-    auto cap = hal::PairedCapture::create(*impl->rig, *impl->trigger,
-                                          pairing_config(config.trigger.rate_hz));
+    auto cap = hal::PairedCapture::create(
+        *impl->rig, *impl->trigger,
+        hal::live_pairing_config(config.trigger.rate_hz, hal::PairingMode::immediate));
     if (!cap)
         return cap.error();
     impl->capture = std::move(*cap);
@@ -527,8 +748,15 @@ Status Pipeline::start() {
     if (m.started.exchange(true))
         return make_error(Errc::unavailable, "pipeline already started");
     m.core_thread = std::thread([&m] { m.core_loop(); });
-    if (m.writer)
+    m.persist_thread = std::thread([&m] { m.persist_loop(); });
+    if (!m.cfg.record_dir.empty())
         m.record_thread = std::thread([&m] { m.record_loop(); });
+    if (m.cfg.record_at_start) {
+        if (auto st = start_take(m.cfg.stream.box_name + "-" + utc_stamp(), true, true); !st) {
+            (void)stop();
+            return st;
+        }
+    }
     // Cameras first, then the trigger: an external-trigger camera waits for its first edge.
     Status st = m.sim ? m.sim->start(hal::sim::RunMode::live) : m.rig->start();
     if (st && !m.sim)
@@ -536,11 +764,9 @@ Status Pipeline::start() {
             hal::PulseTrain{m.cfg.trigger.rate_hz, m.cfg.cameras.exposure_us, m.cfg.max_frames});
     if (!st) {
         m.pairs.close();
-        if (m.core_thread.joinable())
-            m.core_thread.join();
-        m.records.close();
-        if (m.record_thread.joinable())
-            m.record_thread.join();
+        for (auto* t : {&m.core_thread, &m.persist_thread, &m.record_thread})
+            if (t->joinable())
+                t->join();
         m.stopped = true;
         return st;
     }
@@ -562,9 +788,22 @@ Status Pipeline::stop() {
         m.core_thread.join();
     if (m.record_thread.joinable())
         m.record_thread.join();
+    if (m.persist_thread.joinable())
+        m.persist_thread.join();
+    {
+        // The recorder has written every pair it was given: the take is whole.
+        std::lock_guard<std::mutex> lock(m.take_mu);
+        if (m.writer) {
+            if (auto st = m.writer->finish(); !st) {
+                spdlog::error("recorder: {}", st.error().message);
+                if (result)
+                    result = st;
+            }
+            m.writer.reset();
+        }
+    }
     if (auto st = m.sim ? m.sim->stop() : m.rig->stop(); !st && result)
         result = st;
-    m.count([](Health& x) { x.state = "stopped"; });
     return result;
 }
 
@@ -576,28 +815,166 @@ bool Pipeline::tracking() const {
     return impl_->first_published;
 }
 
+Result<RestOutcome> Pipeline::capture_rest(int64_t countdown_ns) {
+    Impl& m = *impl_;
+    std::lock_guard<std::mutex> op(m.ops);
+    if (!m.started || m.stopped || m.capture_done)
+        return make_error(Errc::unavailable, "the capture is not running");
+    std::unique_lock<std::mutex> lock(m.mu);
+    if (!m.h.take.empty())
+        return make_error(Errc::unavailable, "take '" + m.h.take +
+                                                 "' is running: stop it before capturing a new "
+                                                 "rest pose");
+    const int64_t now = m.clock.now_ns();
+    const int64_t attempt_ns = int64_t(m.cfg.rest.attempt_ms) * 1'000'000;
+    const uint64_t id = m.rest_next_id++;
+    m.rest_req = RestRequest{};
+    m.rest_req.active = true;
+    m.rest_req.id = id;
+    m.rest_req.not_before_ns = now + countdown_ns;
+    m.rest_req.deadline_ns = now + countdown_ns + attempt_ns;
+    spdlog::info("rest pose capture {} asked{}", id,
+                 countdown_ns > 0
+                     ? " (countdown " + std::to_string(countdown_ns / 1'000'000'000) + " s)"
+                     : std::string());
+    // The deadline is checked between pairs; one attempt on a slow machine may take a while.
+    const auto limit =
+        std::chrono::nanoseconds(countdown_ns + attempt_ns) + std::chrono::seconds(30);
+    if (!m.rest_cv.wait_for(lock, limit, [&] { return m.rest_done_id == id; })) {
+        m.rest_req.active = false;
+        return make_error(Errc::timeout, "the rest pose capture did not finish");
+    }
+    return m.rest_done;
+}
+
+Status Pipeline::start_take(const std::string& name, bool record, bool stream) {
+    Impl& m = *impl_;
+    static const std::regex valid("[A-Za-z0-9][A-Za-z0-9._-]{0,63}");
+    if (!std::regex_match(name, valid))
+        return make_error(
+            Errc::invalid_argument,
+            "take name '" + name + "': 1 to 64 of A-Z a-z 0-9 . _ -, not starting with . _ or -");
+    if (!record && !stream)
+        return make_error(Errc::invalid_argument, "a take records, streams or both");
+    std::lock_guard<std::mutex> op(m.ops);
+    if (m.stopped)
+        return make_error(Errc::unavailable, "the capture is not running");
+    {
+        std::lock_guard<std::mutex> lock(m.mu);
+        if (m.h.take == name && m.h.take_record == record && m.h.take_stream == stream)
+            return {};  // already running: idempotent
+        if (!m.h.take.empty())
+            return make_error(Errc::unavailable,
+                              "take '" + m.h.take + "' is running: stop it first");
+    }
+    std::unique_ptr<core::TakeWriter> w;
+    if (record) {
+        if (m.cfg.record_dir.empty())
+            return make_error(Errc::unavailable,
+                              "record_dir is not configured: this box cannot record takes");
+        const fs::path dir = m.cfg.record_dir / name;
+        std::error_code ec;
+        if (fs::exists(dir, ec) || fs::exists(dir.string() + ".partial", ec))
+            return make_error(Errc::unavailable,
+                              "take '" + name + "' exists on the box (" + dir.string() + ")");
+        core::TakeWriterOptions wo;
+        wo.format = m.cfg.record_format == "pgm" ? core::ImageFormat::pgm : core::ImageFormat::png;
+        auto made = core::TakeWriter::create(dir, m.calib, m.fabric, wo);
+        if (!made)
+            return make_error(made.error().code, "take '" + name + "': " + made.error().message);
+        w = std::move(*made);
+        spdlog::info("take '{}': recording the raw pairs to {}", name, dir.string());
+    }
+    {
+        std::lock_guard<std::mutex> lock(m.take_mu);
+        m.writer = std::move(w);
+        ++m.record_gen;
+    }
+    m.recording = record;
+    m.streaming = stream;
+    std::lock_guard<std::mutex> lock(m.mu);
+    m.h.take = name;
+    m.h.take_record = record;
+    m.h.take_stream = stream;
+    spdlog::info("take '{}' started ({}{})", name, record ? "record" : "",
+                 stream ? (record ? ", stream" : "stream") : "");
+    return {};
+}
+
+Status Pipeline::stop_take() {
+    Impl& m = *impl_;
+    std::lock_guard<std::mutex> op(m.ops);
+    std::string name;
+    {
+        std::lock_guard<std::mutex> lock(m.mu);
+        if (m.h.take.empty())
+            return {};  // none running: idempotent
+        name = m.h.take;
+    }
+    m.recording = false;
+    // What is queued for the recorder belongs to the take: let it be written (bounded).
+    const int64_t until = m.clock.now_ns() + 30'000'000'000;
+    while ((m.records.size() > 0 || m.recorder_busy) && m.record_thread.joinable() &&
+           m.clock.now_ns() < until)
+        std::this_thread::sleep_for(milliseconds(5));
+    Status result;
+    uint64_t frames = 0;
+    {
+        std::lock_guard<std::mutex> lock(m.take_mu);
+        ++m.record_gen;  // anything still queued is not this take's
+        if (m.writer) {
+            frames = m.writer->frames_written();
+            result = m.writer->finish();
+            m.writer.reset();
+        }
+    }
+    m.streaming = true;  // between takes the box streams
+    std::lock_guard<std::mutex> lock(m.mu);
+    m.h.take.clear();
+    m.h.take_record = m.h.take_stream = false;
+    if (!result)
+        return make_error(result.error().code,
+                          "take '" + name + "' not finished: " + result.error().message);
+    spdlog::info("take '{}' stopped ({} pairs recorded)", name, frames);
+    return {};
+}
+
+Status Pipeline::set_stream_destination(const std::string& destination) {
+    Impl& m = *impl_;
+    std::lock_guard<std::mutex> op(m.ops);
+    auto pub = m.open_publisher(destination);
+    if (!pub)
+        return pub.error();
+    std::lock_guard<std::mutex> lock(m.mu);
+    m.next_publisher = std::move(*pub);
+    m.h.stream_destination = destination;
+    spdlog::info("streaming to {}", destination);
+    return {};
+}
+
 Health Pipeline::health() const {
     const Impl& m = *impl_;
     Health out;
     std::vector<int64_t> lat, step;
+    core::PairingCounters pc;
+    bool rest_active = false;
     {
         std::lock_guard<std::mutex> lock(m.mu);
         out = m.h;
         lat = m.latency_ns;
         step = m.step_ns;
+        pc = m.pairing;
+        rest_active = m.rest_req.active;
     }
-    {
-        const auto l = m.rig->camera(0).counters(), r = m.rig->camera(1).counters();
-        const auto t = m.trigger->counters();
-        out.triggers = m.cfg.trigger.role == "master" ? t.pulses : t.edges;
-        out.trigger_missed = t.missed_slots;
-        out.frames_left = l.frames;
-        out.frames_right = r.frames;
-        out.camera_drops = l.dropped_no_buffer + l.dropped_other + l.missed_triggers +
-                           r.dropped_no_buffer + r.dropped_other + r.missed_triggers;
-        out.camera_restarts = l.restarts + r.restarts;
-    }
-    const auto pc = m.capture->counters();
+    const auto l = m.rig->camera(0).counters(), r = m.rig->camera(1).counters();
+    const auto t = m.trigger->counters();
+    out.triggers = m.cfg.trigger.role == "master" ? t.pulses : t.edges;
+    out.trigger_missed = t.missed_slots;
+    out.frames_left = l.frames;
+    out.frames_right = r.frames;
+    out.camera_drops = l.dropped_no_buffer + l.dropped_other + l.missed_triggers +
+                       r.dropped_no_buffer + r.dropped_other + r.missed_triggers;
+    out.camera_restarts = l.restarts + r.restarts;
     out.unpaired = pc.dropped_missing_left + pc.dropped_missing_right + pc.dropped_missing_both +
                    pc.unmatched_frames + pc.late;
     out.latency_p50_ns = pct(lat, 50);
@@ -606,22 +983,36 @@ Health Pipeline::health() const {
     for (int64_t s : step)
         sum += double(s);
     out.track_ms_mean = step.empty() ? 0 : sum / double(step.size()) / 1e6;
+    out.streaming = m.streaming;
+    if (!m.started)
+        out.mode = Mode::starting;
+    else if (m.stopped || m.capture_done)
+        out.mode = Mode::stopped;
+    else if (rest_active)
+        out.mode = Mode::waiting_rest;
+    else if (!out.take.empty())
+        out.mode = Mode::recording;
+    else if (out.rest_vertices > 0)
+        out.mode = Mode::tracking;
+    else
+        out.mode = Mode::idle;
+    out.state = mode_name(out.mode);
     return out;
 }
 
 std::string health_line(const Health& h) {
-    char buf[512];
+    char buf[640];
     std::snprintf(buf, sizeof buf,
-                  "%s: triggers %llu (missed %llu), frames %llu/%llu, camera drops %llu, restarts "
-                  "%llu, paired "
-                  "%llu, unpaired %llu, core drops %llu, tracked %llu (%u vertices, %.2f ms), "
-                  "published %llu, send failures %llu, recorded %llu (dropped %llu), latency p50 "
-                  "%.2f ms p99 %.2f ms max %.2f ms",
-                  h.state.c_str(), (unsigned long long)h.triggers,
-                  (unsigned long long)h.trigger_missed, (unsigned long long)h.frames_left,
-                  (unsigned long long)h.frames_right, (unsigned long long)h.camera_drops,
-                  (unsigned long long)h.camera_restarts, (unsigned long long)h.paired,
-                  (unsigned long long)h.unpaired, (unsigned long long)h.pairs_dropped,
+                  "%s%s%s: triggers %llu (missed %llu), frames %llu/%llu, camera drops %llu, "
+                  "restarts %llu, paired %llu, unpaired %llu, core drops %llu, untracked %llu, "
+                  "tracked %llu (%u vertices, %.2f ms), published %llu, send failures %llu, "
+                  "recorded %llu (dropped %llu), latency p50 %.2f ms p99 %.2f ms max %.2f ms",
+                  h.state.c_str(), h.take.empty() ? "" : " ", h.take.c_str(),
+                  (unsigned long long)h.triggers, (unsigned long long)h.trigger_missed,
+                  (unsigned long long)h.frames_left, (unsigned long long)h.frames_right,
+                  (unsigned long long)h.camera_drops, (unsigned long long)h.camera_restarts,
+                  (unsigned long long)h.paired, (unsigned long long)h.unpaired,
+                  (unsigned long long)h.pairs_dropped, (unsigned long long)h.untracked,
                   (unsigned long long)h.tracked, h.vertices, h.track_ms_mean,
                   (unsigned long long)h.published, (unsigned long long)h.publish_failures,
                   (unsigned long long)h.recorded, (unsigned long long)h.record_dropped,

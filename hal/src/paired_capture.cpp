@@ -1,6 +1,26 @@
 #include "skincap/hal/paired_capture.hpp"
 
+#include <algorithm>
+
 namespace skincap::hal {
+
+core::PairingConfig live_pairing_config(double rate_hz, PairingMode mode) {
+    core::PairingConfig p;
+    p.expected_latency_ns = kTriggerToTimestampNs;
+    // Wide enough for trigger and timestamp jitter, well below half a period.
+    p.tolerance_ns = std::min<int64_t>(2'000'000, static_cast<int64_t>(0.2e9 / rate_hz));
+    p.max_ready_pairs = 8;
+    if (mode == PairingMode::immediate) {
+        p.settle_edges = 0;
+        p.max_pending_edges = 4;  // 67 ms at 60 Hz, far more than a frame's delivery takes
+        p.max_pending_frames = 3;
+    } else {
+        p.settle_edges = 1;
+        p.max_pending_edges = 16;
+        p.max_pending_frames = 8;
+    }
+    return p;
+}
 
 Result<std::unique_ptr<PairedCapture>> PairedCapture::create(StereoRig& rig, Trigger& trigger,
                                                              const core::PairingConfig& config) {

@@ -5,6 +5,17 @@ skincap_test(test_core_frame_pairing SOURCES test_frame_pairing.cpp LIBS skincap
 skincap_test(test_core_stereo_calibration SOURCES test_stereo_calibration.cpp LIBS skincap_core LABELS heavy)
 skincap_test(test_core_lattice SOURCES test_lattice.cpp LIBS skincap_core)
 skincap_test(test_core_take SOURCES test_take.cpp LIBS skincap_core)
+# TakePgm.ReadByNetpbm: the PGM frames in a real netpbm reader (Debian's netpbm: pnmfile,
+# pamtopnm). Compiled in only where both are installed (scripts/install-deps.sh installs netpbm)
+# and the tree runs natively.
+find_program(SKINCAP_PNMFILE pnmfile)
+find_program(SKINCAP_PAMTOPNM pamtopnm)
+if(SKINCAP_PNMFILE AND SKINCAP_PAMTOPNM AND NOT CMAKE_CROSSCOMPILING)
+  target_compile_definitions(test_core_take PRIVATE SKINCAP_PNMFILE="${SKINCAP_PNMFILE}"
+                             SKINCAP_PAMTOPNM="${SKINCAP_PAMTOPNM}")
+elseif(NOT CMAKE_CROSSCOMPILING)
+  message(STATUS "TakePgm.ReadByNetpbm skipped: no pnmfile/pamtopnm found (apt-get install netpbm)")
+endif()
 skincap_test(test_core_calibration SOURCES test_calibration.cpp LIBS skincap_core)
 skincap_test(test_core_xcorner SOURCES test_xcorner.cpp LIBS skincap_core)
 skincap_test(test_core_rest_model SOURCES test_rest_model.cpp LIBS skincap_core)

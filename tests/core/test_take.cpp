@@ -8,6 +8,7 @@
 
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <limits>
@@ -103,8 +104,10 @@ std::string read_text(const fs::path& file) {
 }
 
 // Writes a finished take of `n` frames with metadata, and ground truth if asked.
-void write_take(const fs::path& dir, int n, bool with_gt) {
-    auto w = TakeWriter::create(dir, sample_calibration(), sample_fabric());
+void write_take(const fs::path& dir, int n, bool with_gt, ImageFormat format = ImageFormat::png) {
+    TakeWriterOptions options;
+    options.format = format;
+    auto w = TakeWriter::create(dir, sample_calibration(), sample_fabric(), options);
     ASSERT_TRUE(w.ok()) << w.error().message;
     for (int i = 0; i < n; ++i) {
         const auto gt = sample_gt(i);
@@ -116,15 +119,16 @@ void write_take(const fs::path& dir, int n, bool with_gt) {
     ASSERT_TRUE(s.ok()) << s.error().message;
 }
 
-// A take as another camera system would leave it: calib.yml, fabric.yml and image pairs only.
-void write_foreign_take(const fs::path& dir, int n) {
+// A take as another camera system would leave it: calib.yml, fabric.yml and image pairs only
+// (written by OpenCV's imwrite, as .png or .pgm).
+void write_foreign_take(const fs::path& dir, int n, const char* ext = "png") {
     fs::create_directories(dir / "left");
     fs::create_directories(dir / "right");
     ASSERT_TRUE(write_calibration(dir / "calib.yml", sample_calibration()).ok());
     write_text(dir / "fabric.yml", "square_mm: 25\n");
     for (int i = 0; i < n; ++i) {
         char name[16];
-        std::snprintf(name, sizeof name, "%06d.png", i);
+        std::snprintf(name, sizeof name, "%06d.%s", i, ext);
         ASSERT_TRUE(cv::imwrite((dir / "left" / name).string(), pattern(2 * i)));
         ASSERT_TRUE(cv::imwrite((dir / "right" / name).string(), pattern(2 * i + 1)));
     }
@@ -557,6 +561,381 @@ TEST(TakeReader, ThreeChannelImageIsRefusedNotConverted) {
     ASSERT_FALSE(f.ok());
     EXPECT_THAT(f.error().message, HasSubstr("16UC1"));
 }
+
+// ---------------------------------------------------------------------------------------------
+// PGM frames (binary netpbm P5)
+
+TEST(TakePgm, RoundTripPixelsIdentical) {
+    TempDir tmp;
+    const fs::path dir = tmp.path() / "take";
+    write_take(dir, 3, true, ImageFormat::pgm);
+    EXPECT_THAT(read_text(dir / "take.yml"), HasSubstr("skincap_take_version: 1"));
+    EXPECT_THAT(read_text(dir / "take.yml"), HasSubstr("image_format: pgm"));
+    for (const char* side : {"left", "right"}) {
+        EXPECT_TRUE(fs::is_regular_file(dir / side / "000002.pgm")) << side;
+        EXPECT_FALSE(fs::exists(dir / side / "000000.png")) << side;
+    }
+    // Binary P5, maxval 255, no compression: the header and the pixels, nothing else.
+    const std::string bytes = read_text(dir / "left" / "000001.pgm");
+    const std::string header =
+        "P5\n" + std::to_string(kWidth) + " " + std::to_string(kHeight) + "\n255\n";
+    ASSERT_EQ(bytes.size(), header.size() + size_t{kWidth} * kHeight);
+    EXPECT_EQ(bytes.substr(0, header.size()), header);
+
+    auto r = TakeReader::open(dir);
+    ASSERT_TRUE(r.ok()) << r.error().message;
+    EXPECT_EQ((*r)->image_format(), ImageFormat::pgm);
+    EXPECT_EQ((*r)->frame_count(), 3u);
+    EXPECT_TRUE((*r)->has_metadata());
+    for (size_t i = 0; i < 3; ++i) {
+        expect_meta_eq((*r)->meta(i), sample_meta(i));
+        auto f = (*r)->read_frame(i);
+        ASSERT_TRUE(f.ok()) << f.error().message;
+        ASSERT_EQ(f->left.type(), CV_8UC1);
+        ASSERT_EQ(f->right.type(), CV_8UC1);
+        EXPECT_EQ(cv::norm(f->left, pattern(2 * i), cv::NORM_INF), 0);
+        EXPECT_EQ(cv::norm(f->right, pattern(2 * i + 1), cv::NORM_INF), 0);
+        EXPECT_TRUE((*r)->read_ground_truth(i).ok());
+    }
+    // Extreme values survive too (0 and 255 in every byte position the pattern misses).
+    const fs::path dir2 = tmp.path() / "extremes";
+    cv::Mat black(kHeight, kWidth, CV_8UC1, cv::Scalar(0)),
+        white(kHeight, kWidth, CV_8UC1, cv::Scalar(255));
+    TakeWriterOptions options;
+    options.format = ImageFormat::pgm;
+    auto w = TakeWriter::create(dir2, sample_calibration(), sample_fabric(), options);
+    ASSERT_TRUE(w.ok()) << w.error().message;
+    ASSERT_TRUE((*w)->write_frame(sample_meta(0), black, white).ok());
+    ASSERT_TRUE((*w)->finish().ok());
+    auto r2 = TakeReader::open(dir2);
+    ASSERT_TRUE(r2.ok()) << r2.error().message;
+    auto f = (*r2)->read_frame(0);
+    ASSERT_TRUE(f.ok()) << f.error().message;
+    EXPECT_EQ(cv::norm(f->left, black, cv::NORM_INF), 0);
+    EXPECT_EQ(cv::norm(f->right, white, cv::NORM_INF), 0);
+}
+
+TEST(TakePgm, FormatDetectedFromTheFiles) {
+    TempDir tmp;
+    // PNG by default; the writer says so in take.yml.
+    const fs::path png = tmp.path() / "png";
+    write_take(png, 1, false);
+    EXPECT_THAT(read_text(png / "take.yml"), HasSubstr("image_format: png"));
+    auto r = TakeReader::open(png);
+    ASSERT_TRUE(r.ok()) << r.error().message;
+    EXPECT_EQ((*r)->image_format(), ImageFormat::png);
+    // A take.yml from before image_format existed: png, as before.
+    write_text(png / "take.yml", "%YAML:1.0\nskincap_take_version: 1\n");
+    r = TakeReader::open(png);
+    ASSERT_TRUE(r.ok()) << r.error().message;
+    EXPECT_EQ((*r)->image_format(), ImageFormat::png);
+
+    // Foreign takes, no take.yml: the files tell.
+    for (const char* ext : {"png", "pgm"}) {
+        const fs::path dir = tmp.path() / (std::string("foreign_") + ext);
+        write_foreign_take(dir, 2, ext);
+        write_text(dir / "left" / "notes.txt", "ignored");
+        write_text(dir / "right" / "._000000.pgm", "macOS resource fork, ignored");
+        auto f = TakeReader::open(dir);
+        ASSERT_TRUE(f.ok()) << f.error().message;
+        EXPECT_EQ((*f)->image_format(),
+                  std::string(ext) == "pgm" ? ImageFormat::pgm : ImageFormat::png);
+        EXPECT_EQ((*f)->frame_count(), 2u);
+        auto frame = (*f)->read_frame(1);
+        ASSERT_TRUE(frame.ok()) << frame.error().message;
+        EXPECT_EQ(cv::norm(frame->right, pattern(3), cv::NORM_INF), 0) << ext;
+    }
+    // take.yml stating pgm agrees with PGM files.
+    const fs::path pgm = tmp.path() / "foreign_pgm";
+    write_text(pgm / "take.yml", "skincap_take_version: 1\nimage_format: pgm\n");
+    r = TakeReader::open(pgm);
+    ASSERT_TRUE(r.ok()) << r.error().message;
+    EXPECT_EQ((*r)->image_format(), ImageFormat::pgm);
+}
+
+TEST(TakePgm, MixedFolderIsRefusedNamingAFileOfEach) {
+    TempDir tmp;
+    const fs::path dir = tmp.path() / "take";
+    write_foreign_take(dir, 3);
+    const fs::path pgm_file = dir / "right" / "000001.pgm";
+    ASSERT_TRUE(cv::imwrite(pgm_file.string(), pattern(3)));
+    fs::remove(dir / "right" / "000001.png");
+    Error e = open_error(dir);
+    EXPECT_EQ(e.code, Errc::parse_error);
+    EXPECT_THAT(e.message, HasSubstr(pgm_file.string() + ": a PGM frame in a take of PNG frames (" +
+                                     (dir / "left" / "000000.png").string() + ")"));
+    // Both formats of one index in one folder: mixed too (not a duplicate to pick from).
+    ASSERT_TRUE(cv::imwrite((dir / "right" / "000001.png").string(), pattern(3)));
+    e = open_error(dir);
+    EXPECT_THAT(e.message, HasSubstr(pgm_file.string() + ": a PGM frame"));
+    // All of left/ in PGM, all of right/ in PNG.
+    const fs::path split = tmp.path() / "split";
+    write_foreign_take(split, 2, "pgm");
+    fs::remove_all(split / "right");
+    fs::create_directories(split / "right");
+    for (int i = 0; i < 2; ++i) {
+        ASSERT_TRUE(cv::imwrite((split / "right" / ("00000" + std::to_string(i) + ".png")).string(),
+                                pattern(2 * i + 1)));
+    }
+    e = open_error(split);
+    EXPECT_THAT(e.message, HasSubstr((split / "right" / "000000.png").string() +
+                                     ": a PNG frame in a take of PGM frames (" +
+                                     (split / "left" / "000000.pgm").string() + ")"));
+}
+
+TEST(TakePgm, TakeYmlContradictingTheFilesIsRefused) {
+    TempDir tmp;
+    const fs::path dir = tmp.path() / "take";
+    write_take(dir, 2, false, ImageFormat::pgm);
+    write_text(dir / "take.yml", "%YAML:1.0\nskincap_take_version: 1\nimage_format: png\n");
+    Error e = open_error(dir);
+    EXPECT_EQ(e.code, Errc::parse_error);
+    EXPECT_THAT(e.message,
+                HasSubstr((dir / "left" / "000000.pgm").string() + ": a PGM frame, but " +
+                          (dir / "take.yml").string() + " says image_format: png"));
+    // The other way round.
+    const fs::path png = tmp.path() / "png";
+    write_take(png, 1, false);
+    write_text(png / "take.yml", "skincap_take_version: 1\nimage_format: pgm\n");
+    e = open_error(png);
+    EXPECT_THAT(e.message,
+                HasSubstr((png / "left" / "000000.png").string() + ": a PNG frame, but " +
+                          (png / "take.yml").string() + " says image_format: pgm"));
+    // An unknown value is the key's error.
+    for (const std::string v : {"jpeg", "PGM", "1", "[pgm]"}) {
+        write_text(dir / "take.yml", "skincap_take_version: 1\nimage_format: " + v + "\n");
+        e = open_error(dir);
+        EXPECT_EQ(e.code, Errc::parse_error) << v;
+        EXPECT_THAT(e.message, HasSubstr("take.yml: key 'image_format' must be png or pgm")) << v;
+    }
+    // take.yml's format names the missing frame 0 of an empty take.
+    write_text(dir / "take.yml", "skincap_take_version: 1\nimage_format: pgm\n");
+    for (const char* side : {"left", "right"}) {
+        for (const char* f : {"000000.pgm", "000001.pgm"})
+            fs::remove(dir / side / f);
+    }
+    e = open_error(dir);
+    EXPECT_EQ(e.code, Errc::not_found);
+    EXPECT_THAT(e.message, HasSubstr((dir / "left" / "000000.pgm").string() + ": missing"));
+}
+
+TEST(TakePgm, NumberingAndPairingRulesApply) {
+    TempDir tmp;
+    const fs::path dir = tmp.path() / "take";
+    write_foreign_take(dir, 3, "pgm");
+    fs::remove(dir / "right" / "000002.pgm");
+    Error e = open_error(dir);
+    EXPECT_EQ(e.code, Errc::not_found);
+    EXPECT_THAT(e.message, HasSubstr((dir / "right" / "000002.pgm").string() +
+                                     ": missing (left/000002.pgm has no pair)"));
+    fs::remove(dir / "left" / "000002.pgm");
+    fs::remove(dir / "left" / "000001.pgm");
+    fs::remove(dir / "right" / "000001.pgm");
+    fs::copy_file(dir / "left" / "000000.pgm", dir / "left" / "1000000.pgm");
+    fs::copy_file(dir / "right" / "000000.pgm", dir / "right" / "1000000.pgm");
+    e = open_error(dir);
+    EXPECT_THAT(e.message, HasSubstr((dir / "left" / "000001.pgm").string() + ": missing"));
+    EXPECT_THAT(e.message, HasSubstr("left/1000000.pgm"));
+    fs::remove(dir / "left" / "1000000.pgm");
+    fs::remove(dir / "right" / "1000000.pgm");
+    for (const char* bad : {"1.pgm", "0000001.pgm", "00000a.pgm", "000001.left.pgm"}) {
+        write_text(dir / "left" / bad, "x");
+        e = open_error(dir);
+        EXPECT_EQ(e.code, Errc::parse_error) << bad;
+        EXPECT_THAT(e.message, HasSubstr((dir / "left" / bad).string() +
+                                         ": not a frame file name (the pair index in 6 digits, "
+                                         "e.g. 000042.pgm"));
+        fs::remove(dir / "left" / bad);
+    }
+    auto r = TakeReader::open(dir);
+    ASSERT_TRUE(r.ok()) << r.error().message;
+    EXPECT_EQ((*r)->frame_count(), 1u);
+    EXPECT_EQ((*r)->image_format(), ImageFormat::pgm);
+}
+
+// A hand-written P5 file: `header` then the pixels of `img`.
+void write_pgm(const fs::path& file, const std::string& header, const cv::Mat& img) {
+    write_text(file, header + std::string(reinterpret_cast<const char*>(img.data), img.total()));
+}
+
+TEST(TakePgm, ReadsAnyValidHeaderLayout) {
+    TempDir tmp;
+    const fs::path dir = tmp.path() / "take";
+    write_take(dir, 1, false, ImageFormat::pgm);
+    // Comments, other whitespace, CRLF: netpbm's header grammar, as other writers may use it.
+    write_pgm(dir / "left" / "000000.pgm", "P5 # written by hand\n64\t48\r\n# maxval next\n255\r",
+              pattern(7));
+    auto r = TakeReader::open(dir);
+    ASSERT_TRUE(r.ok()) << r.error().message;
+    auto f = (*r)->read_frame(0);
+    ASSERT_TRUE(f.ok()) << f.error().message;
+    EXPECT_EQ(f->left.type(), CV_8UC1);
+    EXPECT_EQ(cv::norm(f->left, pattern(7), cv::NORM_INF), 0);
+}
+
+TEST(TakePgm, SixteenBitOrOtherMaxvalIsRefusedNotConverted) {
+    TempDir tmp;
+    const fs::path dir = tmp.path() / "take";
+    write_take(dir, 2, false, ImageFormat::pgm);
+    const fs::path file = dir / "right" / "000001.pgm";
+    // 16-bit, as OpenCV writes it: maxval 65535.
+    cv::Mat wide;
+    pattern(3).convertTo(wide, CV_16U, 256);
+    ASSERT_TRUE(cv::imwrite(file.string(), wide));
+    ASSERT_THAT(read_text(file), HasSubstr("65535"));
+    auto r = TakeReader::open(dir);
+    ASSERT_TRUE(r.ok()) << r.error().message;
+    EXPECT_TRUE((*r)->read_frame(0).ok());
+    auto f = (*r)->read_frame(1);
+    ASSERT_FALSE(f.ok());
+    EXPECT_EQ(f.error().code, Errc::parse_error);
+    EXPECT_THAT(f.error().message, HasSubstr(file.string() + ": maxval 65535, a take's frames are "
+                                                             "8-bit with maxval 255"));
+    // 8-bit but maxval 100: OpenCV would read it unscaled; refused.
+    write_pgm(file, "P5\n64 48\n100\n", pattern(3) / 3);
+    f = (*r)->read_frame(1);
+    ASSERT_FALSE(f.ok());
+    EXPECT_THAT(f.error().message, HasSubstr(file.string() + ": maxval 100"));
+    // Plain (ASCII) PGM and colour PPM are other netpbm types.
+    write_text(file, "P2\n64 48\n255\n0 0 0\n");
+    f = (*r)->read_frame(1);
+    ASSERT_FALSE(f.ok());
+    EXPECT_THAT(f.error().message, HasSubstr(file.string() + ": netpbm type P2"));
+    cv::Mat bgr;
+    cv::merge(std::vector<cv::Mat>{pattern(0), pattern(1), pattern(2)}, bgr);
+    ASSERT_TRUE(cv::imwrite((dir / "right" / "x.ppm").string(), bgr));
+    fs::rename(dir / "right" / "x.ppm", file);
+    f = (*r)->read_frame(1);
+    ASSERT_FALSE(f.ok());
+    EXPECT_THAT(f.error().message, HasSubstr(file.string() + ": netpbm type P6"));
+    // A PNG named .pgm.
+    ASSERT_TRUE(cv::imwrite((dir / "right" / "x.png").string(), pattern(3)));
+    fs::rename(dir / "right" / "x.png", file);
+    f = (*r)->read_frame(1);
+    ASSERT_FALSE(f.ok());
+    EXPECT_THAT(f.error().message, HasSubstr(file.string() + ": not a PGM file (no P5 signature)"));
+}
+
+TEST(TakePgm, TruncatedOrMalformedFileIsRefusedNamingIt) {
+    TempDir tmp;
+    const fs::path dir = tmp.path() / "take";
+    write_take(dir, 2, false, ImageFormat::pgm);
+    const fs::path file = dir / "left" / "000001.pgm";
+    const std::string good = read_text(file);
+    auto r = TakeReader::open(dir);
+    ASSERT_TRUE(r.ok()) << r.error().message;
+    // Cut short in the pixels, as after a power loss.
+    write_text(file, good.substr(0, good.size() / 2));
+    auto f = (*r)->read_frame(1);
+    ASSERT_FALSE(f.ok());
+    EXPECT_EQ(f.error().code, Errc::parse_error);
+    EXPECT_THAT(f.error().message, HasSubstr(file.string() + ": truncated: "));
+    EXPECT_THAT(f.error().message, HasSubstr("64x48 needs 3072"));
+    // Cut short in the header, and empty.
+    for (const std::string& cut : {std::string("P5\n64 4"), std::string("P5\n64 48\n255"),
+                                   std::string("P5"), std::string()}) {
+        write_text(file, cut);
+        f = (*r)->read_frame(1);
+        ASSERT_FALSE(f.ok()) << cut;
+        EXPECT_EQ(f.error().code, Errc::parse_error) << cut;
+        EXPECT_THAT(f.error().message, HasSubstr(file.string() + ": ")) << cut;
+    }
+    // Malformed headers.
+    const struct {
+        std::string header, want;
+    } cases[] = {
+        {"P5\n64 -48\n255\n", "PGM header: the height is not a decimal number"},
+        {"P5\n0 48\n255\n", "PGM header: image is 0x48"},
+        {"P5\n99999 48\n255\n", "PGM header: the width is over 65535"},
+        {"P5\n64 48\n255x", "PGM header: no whitespace after the maxval"},
+        {"P564 48\n255\n", "PGM header: no whitespace before the width"},
+        {"P5\n64 48\n0\n", "PGM header: maxval 0"},
+    };
+    for (const auto& c : cases) {
+        write_pgm(file, c.header, pattern(0));
+        f = (*r)->read_frame(1);
+        ASSERT_FALSE(f.ok()) << c.header;
+        EXPECT_THAT(f.error().message, HasSubstr(file.string() + ": " + c.want)) << c.header;
+    }
+    // Bytes after the image: a second image or junk, refused rather than ignored.
+    write_text(file, good + "\n");
+    f = (*r)->read_frame(1);
+    ASSERT_FALSE(f.ok());
+    EXPECT_THAT(f.error().message, HasSubstr(file.string() + ": 1 bytes after the image"));
+    // The wrong size is the size error, as for PNG.
+    write_pgm(file, "P5\n32 24\n255\n", pattern(0, {32, 24}));
+    f = (*r)->read_frame(1);
+    ASSERT_FALSE(f.ok());
+    EXPECT_THAT(f.error().message,
+                HasSubstr(file.string() + ": image is 32x24, calib.yml says 64x48"));
+    write_text(file, good);
+    EXPECT_TRUE((*r)->read_frame(1).ok());
+}
+
+TEST(TakePgm, CutShortTakeIsReadable) {
+    TempDir tmp;
+    const fs::path dir = tmp.path() / "take";
+    {
+        TakeWriterOptions options;
+        options.format = ImageFormat::pgm;
+        auto w = TakeWriter::create(dir, sample_calibration(), sample_fabric(), options);
+        ASSERT_TRUE(w.ok()) << w.error().message;
+        ASSERT_TRUE((*w)->write_frame(sample_meta(0), pattern(0), pattern(1)).ok());
+        ASSERT_TRUE((*w)->write_frame(sample_meta(1), pattern(2), pattern(3)).ok());
+    }
+    auto r = TakeReader::open(tmp.path() / "take.partial");
+    ASSERT_TRUE(r.ok()) << r.error().message;
+    EXPECT_EQ((*r)->image_format(), ImageFormat::pgm);
+    EXPECT_EQ((*r)->frame_count(), 2u);
+    EXPECT_TRUE((*r)->read_frame(1).ok());
+}
+
+TEST(TakePgm, WriterRefusesAnUnknownFormat) {
+    TempDir tmp;
+    TakeWriterOptions options;
+    options.format = static_cast<ImageFormat>(7);
+    auto w =
+        TakeWriter::create(tmp.path() / "take", sample_calibration(), sample_fabric(), options);
+    ASSERT_FALSE(w.ok());
+    EXPECT_EQ(w.error().code, Errc::invalid_argument);
+    EXPECT_FALSE(fs::exists(tmp.path() / "take.partial"));
+}
+
+#if defined(SKINCAP_PNMFILE) && defined(SKINCAP_PAMTOPNM)
+// A real netpbm reader from Debian (package netpbm, see tests/core/CMakeLists.txt): pnmfile sees a
+// raw (binary) PGM of the right size and maxval, pamtopnm -plain gives back the same pixels.
+TEST(TakePgm, ReadByNetpbm) {
+    TempDir tmp;
+    const fs::path dir = tmp.path() / "take";
+    write_take(dir, 1, false, ImageFormat::pgm);
+    const fs::path file = dir / "right" / "000000.pgm", info = tmp.path() / "info.txt",
+                   plain = tmp.path() / "plain.pgm";
+    std::string cmd = std::string(SKINCAP_PNMFILE) + " " + file.string() + " > " + info.string();
+    ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+    EXPECT_THAT(read_text(info), HasSubstr("PGM raw, 64 by 48  maxval 255"));
+    cmd = std::string(SKINCAP_PAMTOPNM) + " -plain " + file.string() + " > " + plain.string();
+    ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+    std::istringstream in(read_text(plain));
+    std::string magic;
+    int w = 0, h = 0, maxval = 0;
+    in >> magic >> w >> h >> maxval;
+    ASSERT_EQ(magic, "P2");
+    ASSERT_EQ(w, kWidth);
+    ASSERT_EQ(h, kHeight);
+    ASSERT_EQ(maxval, 255);
+    const cv::Mat want = pattern(1);
+    int mismatches = 0;
+    for (int y = 0; y < kHeight; ++y) {
+        for (int x = 0; x < kWidth; ++x) {
+            int v = -1;
+            in >> v;
+            mismatches += v != want.at<uint8_t>(y, x);
+        }
+    }
+    EXPECT_EQ(mismatches, 0);
+    EXPECT_TRUE(in.good());
+}
+#endif
 
 // ---------------------------------------------------------------------------------------------
 // Reader refusals: frames.csv and gt/

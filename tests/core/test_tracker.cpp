@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <random>
 
@@ -15,6 +16,7 @@
 #include "skincap/core/rest_model.hpp"
 #include "skincap/core/scene.hpp"
 #include "skincap/core/scoring.hpp"
+#include "temp_dir.hpp"
 
 namespace skincap::core {
 namespace {
@@ -211,6 +213,121 @@ TEST(Tracker, LongOcclusionComesBackWithItsIdentities) {
     EXPECT_LE(s.reacq_delay_mean(), 2.0);
     EXPECT_EQ(s.identity_errors, 0u);
     EXPECT_EQ(s.reacq_pending, 0u);
+}
+
+// A restart resumes from the saved snapshot: the corners that joined the lattice after the rest
+// pose keep their grid coordinates (identities) and tracking goes on from the last positions.
+TEST(Tracker, ResumesFromASnapshotWithTheCornersThatJoined) {
+    SceneConfig cfg;
+    cfg.scenario = Scenario::flexion;
+    cfg.seed = 3;
+    auto scene = SuitScene::create(cfg);
+    ASSERT_TRUE(scene.ok());
+    const StereoCalibration& calib = scene->calibration();
+    // The rest pose with the 12 corners farthest right in the left view covered in both views:
+    // they are not in the rest model, and join the lattice once uncovered.
+    auto gt0 = scene->ground_truth(0);
+    std::vector<cv::Point3d> pos0;
+    for (const auto& g : gt0)
+        pos0.push_back(g.pos_mm);
+    std::vector<cv::Point2d> left_px;
+    project_points(calib, 0, pos0, left_px);
+    std::vector<size_t> order(pos0.size());
+    for (size_t i = 0; i < order.size(); ++i)
+        order[i] = i;
+    std::sort(order.begin(), order.end(),
+              [&](size_t a, size_t b) { return left_px[a].x > left_px[b].x; });
+    std::vector<cv::Point3d> covered;
+    for (size_t k = 0; k < 12 && k < order.size(); ++k)
+        covered.push_back(pos0[order[k]]);
+    cv::Mat img[2];
+    for (int v = 0; v < 2; ++v) {
+        scene->render(v, 0, 0, img[v]);
+        std::vector<cv::Point2d> px;
+        project_points(calib, v, covered, px);
+        std::vector<cv::Point2f> pf(px.begin(), px.end());
+        cv::Rect r = cv::boundingRect(pf);
+        r = cv::Rect(r.x - 14, r.y - 14, r.width + 28, r.height + 28);
+        img[v](r & cv::Rect(0, 0, img[v].cols, img[v].rows)).setTo(cv::Scalar(128));
+    }
+    auto rest = rest_model_from_images(img[0], img[1], calib, 20, {}, {});
+    ASSERT_TRUE(rest.ok()) << rest.error().message;
+    const size_t rest_n = rest->topology->vertex_count();
+
+    auto a = Tracker::create(*rest, calib, {});
+    ASSERT_TRUE(a.ok());
+    MeshFrame mesh;
+    constexpr int kCut = 30, kFrames = 60;
+    ASSERT_TRUE((*a)->track(img[0], img[1], 0, 0, mesh).ok());
+    for (int f = 1; f <= kCut; ++f) {
+        const int64_t t = int64_t(f) * 1'000'000'000LL / 60;
+        for (int v = 0; v < 2; ++v)
+            scene->render(v, t, uint64_t(f), img[v]);
+        ASSERT_TRUE((*a)->track(img[0], img[1], uint64_t(f), t, mesh).ok());
+    }
+    const size_t joined_n = mesh.pos_mm.size();
+    std::printf("snapshot: rest %zu vertices, %zu after %d frames\n", rest_n, joined_n, kCut);
+    ASSERT_GT(joined_n, rest_n) << "no corner joined the lattice: the test shows nothing";
+
+    test::TempDir dir("skincap_snapshot");
+    const auto file = dir.path() / "tracker_state.yml";
+    ASSERT_TRUE(save_tracker_snapshot(file, (*a)->snapshot()).ok());
+    EXPECT_FALSE(std::filesystem::exists(file.string() + ".tmp"));
+    auto snap = load_tracker_snapshot(file);
+    ASSERT_TRUE(snap.ok()) << snap.error().message;
+    EXPECT_EQ(snap->frames, uint64_t(kCut + 1));
+    EXPECT_EQ(snap->vertex_count(), joined_n);
+
+    auto b = Tracker::create(*rest, calib, {});  // resumed from the snapshot
+    auto c = Tracker::create(*rest, calib, {});  // resumed from the rest model only
+    ASSERT_TRUE(b.ok() && c.ok());
+    ASSERT_TRUE((*b)->restore(*snap).ok());
+    EXPECT_FALSE((*b)->restore(*snap).ok());  // only into a fresh tracker
+    Scorer scorer;
+    MeshFrame mb, mc;
+    size_t c_first_n = 0;
+    for (int f = kCut + 1; f <= kFrames; ++f) {
+        const int64_t t = int64_t(f) * 1'000'000'000LL / 60;
+        for (int v = 0; v < 2; ++v)
+            scene->render(v, t, uint64_t(f), img[v]);
+        ASSERT_TRUE((*b)->track(img[0], img[1], uint64_t(f), t, mb).ok());
+        ASSERT_TRUE((*c)->track(img[0], img[1], uint64_t(f), t, mc).ok());
+        if (f == kCut + 1) {
+            // The first frame after the restart already has every corner that had joined.
+            EXPECT_EQ(mb.pos_mm.size(), joined_n);
+            c_first_n = mc.pos_mm.size();
+            ASSERT_TRUE(scorer.begin(mb, scene->ground_truth(t)).ok());
+        } else {
+            scorer.add(mb, scene->ground_truth(t));
+        }
+    }
+    const ScoreSummary& s = scorer.summary();
+    std::printf(
+        "resumed: %llu frames, state-0 RMSE %.4f mm, coverage %.4f, identity errors %llu; "
+        "a tracker resumed from the rest model alone starts with %zu vertices\n",
+        (unsigned long long)s.frames, s.state[0].rmse_mm, s.coverage(),
+        (unsigned long long)s.identity_errors, c_first_n);
+    EXPECT_EQ(s.identity_errors, 0u);
+    EXPECT_LE(s.state[0].rmse_mm, 0.3);
+    EXPECT_GE(s.coverage(), 0.95);
+    EXPECT_LT(c_first_n, joined_n);
+
+    // Refusals: another rest model's snapshot, inconsistent arrays, a damaged file.
+    auto other = *snap;
+    other.grid_uv[0].x += 1000;
+    auto d = Tracker::create(*rest, calib, {});
+    EXPECT_FALSE((*d)->restore(other).ok());
+    other = *snap;
+    other.state.pop_back();
+    EXPECT_FALSE((*d)->restore(other).ok());
+    {
+        std::ofstream out(file);
+        out << "%YAML:1.0\nskincap_tracker_state_version: 1\nframes: 3\n";
+    }
+    auto bad = load_tracker_snapshot(file);
+    ASSERT_FALSE(bad.ok());
+    EXPECT_NE(bad.error().message.find("grid_uv"), std::string::npos) << bad.error().message;
+    EXPECT_NE(bad.error().message.find(file.string()), std::string::npos);
 }
 
 // The rest pose of the default scene and its rest model.

@@ -1,8 +1,11 @@
 # Tests of firmware/: the configuration parser, and skincapd itself run in simulation.
 skincap_test(test_firmware_config SOURCES test_config.cpp LIBS skincap_firmware_config)
+# The controller on the sim pipeline in process (the sim lines for the panel). Heavy: it renders
+# the scene and runs the pipeline for seconds.
+skincap_test(test_controller SOURCES test_controller.cpp LIBS skincap_firmware LABELS heavy)
 # skincapd run as a program (with `skincap recv`): host trees only, like the tools' end-to-end tests.
 if(NOT CMAKE_CROSSCOMPILING)
-  skincap_test(test_skincapd SOURCES test_skincapd.cpp LIBS skincap_core yaml-cpp
+  skincap_test(test_skincapd SOURCES test_skincapd.cpp LIBS skincap_core skincap_net yaml-cpp
                nlohmann_json::nlohmann_json LABELS heavy)
   target_compile_definitions(test_skincapd PRIVATE SKINCAPD_BIN="$<TARGET_FILE:skincapd>"
                                                    SKINCAP_BIN="$<TARGET_FILE:skincap>")

@@ -1,8 +1,12 @@
 // skincapd end to end in simulation: the daemon (sim trigger and cameras on the wall clock, the
 // real pairing, core and publisher) streams to `skincap recv` over loopback; systemd's notify
 // protocol against a fake NOTIFY_SOCKET; SIGTERM; a restart that resumes from the state dir.
+#include <arpa/inet.h>
+#include <netinet/in.h>
 #include <signal.h>
 #include <stdlib.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <filesystem>
@@ -19,6 +23,9 @@
 #include "../systemd/fake_notify_socket.hpp"
 #include "../tools/run_skincap.hpp"
 #include "skincap/core/take.hpp"
+#include "skincap/net/control.hpp"
+
+#include <opencv2/core.hpp>
 
 namespace {
 
@@ -27,7 +34,10 @@ using skincap::test::Background;
 using skincap::test::quoted;
 
 // Few prerendered frames: start-up renders them (about 0.1 s a pair here).
-constexpr const char* kConfig = "sim: {prerender_frames: 24}\nhealth_period_ms: 500\n";
+// A saved tracking state is resumed however long the sanitizer build takes to start.
+constexpr const char* kConfig =
+    "sim: {prerender_frames: 24}\nhealth_period_ms: 500\ntracking_state: {resume_max_age_s: "
+    "3600}\n";
 
 struct Rig {
     skincap::test::TempDir dir{"skincapd"};
@@ -69,7 +79,8 @@ TEST(Skincapd, StreamsToRecvOnLoopbackWithNothingLost) {
     EXPECT_EQ(s["camera_drops"].as<int>(), 0);
     EXPECT_EQ(s["paired"].as<int>(), pulses);
     EXPECT_EQ(s["unpaired"].as<int>(), 0);
-    EXPECT_EQ(s["tracked"].as<int>() + s["core_drops"].as<int>(), pulses);
+    EXPECT_EQ(s["tracked"].as<int>() + s["core_drops"].as<int>() + s["untracked"].as<int>(),
+              pulses);
     EXPECT_GT(s["tracked"].as<int>(), 0);
     EXPECT_EQ(s["published"].as<int>(), s["tracked"].as<int>());
     EXPECT_EQ(s["track_errors"].as<int>(), 0);
@@ -165,7 +176,8 @@ TEST(Skincapd, RestartResumesFromTheStateDirWithoutANewRestPose) {
     EXPECT_TRUE(s["rest_from_state"].as<bool>());
     EXPECT_EQ(s["triggers"].as<int>() + s["trigger_missed"].as<int>(), 40);
     EXPECT_EQ(s["paired"].as<int>(), s["triggers"].as<int>());
-    EXPECT_EQ(s["tracked"].as<int>() + s["core_drops"].as<int>(), s["paired"].as<int>());
+    EXPECT_EQ(s["tracked"].as<int>() + s["core_drops"].as<int>() + s["untracked"].as<int>(),
+              s["paired"].as<int>());
     std::smatch m;
     const std::string log = second.output();
     ASSERT_TRUE(std::regex_search(log, m, std::regex("first mesh frame published ([0-9.]+) s")))
@@ -263,7 +275,8 @@ TEST(SkincapdFaults, ACameraStalledForTwoSecondsIsCountedAndTrackingGoesOn) {
     EXPECT_GE(r.s["frames_right"].as<int>(), r.s["frames_left"].as<int>() + 100);
     EXPECT_EQ(r.s["paired"].as<int>(), r.s["frames_left"].as<int>());
     EXPECT_GE(r.s["unpaired"].as<int>(), 100);
-    EXPECT_EQ(r.s["tracked"].as<int>() + r.s["core_drops"].as<int>(), r.s["paired"].as<int>());
+    EXPECT_EQ(r.s["tracked"].as<int>() + r.s["core_drops"].as<int>() + r.s["untracked"].as<int>(),
+              r.s["paired"].as<int>());
     expect_no_mispairs(r);
 }
 
@@ -326,11 +339,223 @@ TEST(SkincapdFaults, SigkillThenRestartResumesWithItsRestModel) {
     ASSERT_EQ(again.wait(120), 0) << again.output();
     const auto s = summary(sum);
     EXPECT_TRUE(s["rest_from_state"].as<bool>()) << again.output();
+    // The tracker's state saved by the killed run (each second, atomically) was resumed.
+    EXPECT_TRUE(s["tracking_from_state"].as<bool>()) << again.output();
     EXPECT_EQ(s["triggers"].as<int>() + s["trigger_missed"].as<int>(), 60);
     EXPECT_EQ(s["paired"].as<int>(), s["triggers"].as<int>());
-    EXPECT_EQ(s["tracked"].as<int>() + s["core_drops"].as<int>(), s["paired"].as<int>());
+    EXPECT_EQ(s["tracked"].as<int>() + s["core_drops"].as<int>() + s["untracked"].as<int>(),
+              s["paired"].as<int>());
     EXPECT_EQ(s["identity_errors"].as<int>(), 0);
     EXPECT_LE(s["state0_rmse_mm"].as<double>(), 0.3);
 }
 
 }  // namespace
+
+// --- the control channel against the daemon ---
+
+namespace {
+
+struct CtlRun {
+    int code = -1;
+    std::string out;
+};
+
+CtlRun ctl(const fs::path& key, int port, const std::string& args) {
+    auto r = skincap::test::run_skincap("ctl --box 127.0.0.1:" + std::to_string(port) +
+                                        " --key-file " + quoted(key) + " " + args);
+    return {r.exit_code, r.output};
+}
+
+// A raw TCP connection to the control port, speaking the codec by hand.
+class RawConn {
+  public:
+    explicit RawConn(int port) {
+        fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
+        sockaddr_in a{};
+        a.sin_family = AF_INET;
+        a.sin_port = htons(uint16_t(port));
+        a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+        if (::connect(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
+            ::close(fd_);
+            fd_ = -1;
+        }
+        timeval tv{20, 0};
+        ::setsockopt(fd_, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+    }
+    ~RawConn() {
+        if (fd_ >= 0)
+            ::close(fd_);
+    }
+    bool ok() const { return fd_ >= 0; }
+    void send(const std::vector<uint8_t>& bytes) {
+        (void)!::write(fd_, bytes.data(), bytes.size());
+    }
+    // One frame's body, or empty when the box closed the connection (or timed out).
+    std::vector<uint8_t> frame() {
+        uint8_t prefix[4];
+        if (!read_all(prefix, 4))
+            return {};
+        std::vector<uint8_t> body(skincap::net::control::read_prefix(prefix));
+        if (!read_all(body.data(), body.size()))
+            return {};
+        return body;
+    }
+    // True when the box closed the connection without sending anything more.
+    bool closed_silently() {
+        uint8_t b;
+        return ::read(fd_, &b, 1) == 0;
+    }
+
+  private:
+    bool read_all(uint8_t* p, size_t n) {
+        while (n > 0) {
+            const ssize_t k = ::read(fd_, p, n);
+            if (k <= 0)
+                return false;
+            p += k;
+            n -= size_t(k);
+        }
+        return true;
+    }
+    int fd_ = -1;
+};
+
+}  // namespace
+
+// The technician's sequence from the workstation: rest pose, take, stop, fetch. Then the attacks:
+// a wrong key, a replayed request (same and another connection), garbage and an oversized length;
+// each refused without a reply and counted.
+TEST(SkincapdControl, RestStartStopFetchAndRefusals) {
+    Rig rig;
+    const fs::path key = rig.dir.path() / "control.key", wrong = rig.dir.path() / "other.key";
+    ASSERT_EQ(skincap::test::run_skincap("ctl keygen --out " + quoted(key)).exit_code, 0);
+    ASSERT_EQ(skincap::test::run_skincap("ctl keygen --out " + quoted(wrong)).exit_code, 0);
+    std::ofstream(rig.config, std::ios::app)
+        << "rest: {at_start: wait}\ncontrol: {key_file: '" << key.string()
+        << "', listen: '127.0.0.1:0'}\nrecord_dir: '" << (rig.dir.path() / "takes").string()
+        << "'\nrecord_format: pgm\n";
+    const fs::path sum = rig.dir.path() / "sum.yml";
+    Background d(SKINCAPD_BIN,
+                 rig.args("--sim occlusion --stream 127.0.0.1:9 --summary " + quoted(sum)));
+    const int port = d.port(120);
+    ASSERT_GT(port, 0) << d.output();
+
+    CtlRun r = ctl(key, port, "status");
+    ASSERT_EQ(r.code, 0) << r.out;
+    EXPECT_NE(r.out.find(": idle"), std::string::npos) << r.out;
+    r = ctl(key, port, "rest --countdown 0.3");
+    ASSERT_EQ(r.code, 0) << r.out << d.output();
+    EXPECT_NE(r.out.find("rest pose captured"), std::string::npos) << r.out;
+    r = ctl(key, port, "start t1");
+    ASSERT_EQ(r.code, 0) << r.out;
+    r = ctl(key, port, "start t2");
+    EXPECT_EQ(r.code, 1) << r.out;  // refused: t1 runs
+    EXPECT_NE(r.out.find("'t1' is running"), std::string::npos) << r.out;
+    // Wait for a few recorded pairs (bounded; the machine's speed only changes how long).
+    int recorded = 0;
+    for (int i = 0; i < 600 && recorded < 10; ++i) {
+        r = ctl(key, port, "--json status");
+        ASSERT_EQ(r.code, 0) << r.out;
+        const auto j = nlohmann::json::parse(r.out.substr(r.out.find('{')));
+        EXPECT_EQ(j["state"]["mode"], "recording");
+        recorded = j["state"]["health"]["recorded"].get<int>();
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    ASSERT_GE(recorded, 10);
+    r = ctl(key, port, "stop");
+    ASSERT_EQ(r.code, 0) << r.out;
+    r = ctl(key, port, "takes");
+    ASSERT_EQ(r.code, 0) << r.out;
+    EXPECT_NE(r.out.find("t1"), std::string::npos) << r.out;
+    const fs::path got = rig.dir.path() / "fetched";
+    fs::create_directories(got);
+    r = ctl(key, port, "fetch t1 --out " + quoted(got));
+    ASSERT_EQ(r.code, 0) << r.out;
+    auto fetched = skincap::core::TakeReader::open(got / "t1");
+    ASSERT_TRUE(fetched.ok()) << fetched.error().message;
+    auto original = skincap::core::TakeReader::open(rig.dir.path() / "takes" / "t1");
+    ASSERT_TRUE(original.ok()) << original.error().message;
+    EXPECT_GE((*fetched)->frame_count(), 10u);
+    EXPECT_EQ((*fetched)->frame_count(), (*original)->frame_count());
+    EXPECT_EQ((*fetched)->image_format(), skincap::core::ImageFormat::pgm);
+    {
+        auto a = (*fetched)->read_frame(3), b = (*original)->read_frame(3);
+        ASSERT_TRUE(a.ok() && b.ok());
+        EXPECT_EQ(cv::norm(a->left, b->left, cv::NORM_INF), 0.0);
+        EXPECT_EQ(a->meta.trigger_seq, b->meta.trigger_seq);
+    }
+
+    // A wrong key: no reply, a clear message, a non-zero exit.
+    r = ctl(wrong, port, "status");
+    EXPECT_NE(r.code, 0) << r.out;
+    EXPECT_NE(r.out.find("without a reply"), std::string::npos) << r.out;
+    // A replayed request: on its connection and on a new one.
+    auto k = skincap::net::control::load_key(key);
+    ASSERT_TRUE(k.ok()) << k.error().message;
+    std::vector<uint8_t> captured;
+    {
+        RawConn c(port);
+        ASSERT_TRUE(c.ok());
+        auto hello = skincap::net::control::decode_hello(c.frame());
+        ASSERT_TRUE(hello.ok());
+        skincap::net::control::Request req;
+        req.command = "status";
+        auto frame = skincap::net::control::encode_request(req, *k, *hello, 1);
+        ASSERT_TRUE(frame.ok());
+        captured = *frame;
+        c.send(captured);
+        auto reply = skincap::net::control::decode_reply(c.frame(), *k, *hello, 1);
+        ASSERT_TRUE(reply.ok()) << reply.error().message;
+        EXPECT_TRUE(reply->ok);
+        c.send(captured);  // the same seq again
+        EXPECT_TRUE(c.closed_silently());
+    }
+    {
+        RawConn c(port);
+        ASSERT_TRUE(c.ok());
+        ASSERT_FALSE(c.frame().empty());  // its hello, another challenge
+        c.send(captured);
+        EXPECT_TRUE(c.closed_silently());
+    }
+    {
+        RawConn c(port);
+        ASSERT_FALSE(c.frame().empty());
+        c.send(std::vector<uint8_t>(64, 0x41));  // garbage with a length prefix of 0x41414141
+        EXPECT_TRUE(c.closed_silently());
+    }
+    {
+        RawConn c(port);
+        ASSERT_FALSE(c.frame().empty());
+        std::vector<uint8_t> junk = {60, 0, 0, 0};
+        junk.resize(64, 0x5A);  // a plausible length, not a frame
+        c.send(junk);
+        EXPECT_TRUE(c.closed_silently());
+    }
+    d.signal(SIGTERM);
+    ASSERT_EQ(d.wait(30), 0) << d.output();
+    const auto s = summary(sum);
+    const auto c = s["control"];
+    EXPECT_GE(c["bad_mac"].as<int>(), 1) << d.output();
+    EXPECT_GE(c["replayed"].as<int>(), 2);
+    EXPECT_GE(c["oversized"].as<int>(), 1);
+    EXPECT_GE(c["bad_magic"].as<int>() + c["malformed"].as<int>(), 1);
+    EXPECT_GE(c["refused"].as<int>(), 1);  // start t2
+    EXPECT_EQ(s["rest_attempts"].as<int>(), 1);
+    EXPECT_EQ(s["rest_failures"].as<int>(), 0);
+}
+
+// Without a key the control port is not opened at all.
+TEST(SkincapdControl, NoKeyNoControlPort) {
+    Rig rig;
+    Background d(SKINCAPD_BIN, rig.args("--sim rest --frames 10 --stream 127.0.0.1:9"));
+    ASSERT_EQ(d.wait(120), 0) << d.output();
+    EXPECT_NE(d.output().find("the control port is not opened"), std::string::npos) << d.output();
+    // A key file others may read is refused, naming the file: exit 2 (configuration).
+    const fs::path key = rig.dir.path() / "k";
+    std::ofstream(key) << std::string(64, 'a') << "\n";
+    fs::permissions(key, fs::perms::owner_read | fs::perms::owner_write | fs::perms::others_read);
+    std::ofstream(rig.config, std::ios::app) << "control: {key_file: '" << key.string() << "'}\n";
+    Background bad(SKINCAPD_BIN, rig.args("--sim rest --frames 10 --stream 127.0.0.1:9"));
+    EXPECT_EQ(bad.wait(60), 2) << bad.output();
+    EXPECT_NE(bad.output().find(key.string()), std::string::npos) << bad.output();
+}

@@ -31,3 +31,6 @@ skincap_fuzz(fuzz_wire SOURCES fuzz_wire.cpp LIBS skincap_net)
 skincap_fuzz(fuzz_rig SOURCES fuzz_rig.cpp LIBS skincap_core)
 # skincapd's configuration (firmware/skincapd.yml), read at every start of the box.
 skincap_fuzz(fuzz_daemon_config SOURCES fuzz_daemon_config.cpp LIBS skincap_firmware_config)
+# Control channel frames (docs/control-protocol.md): the box's request decoder (and the
+# workstation's reply and hello decoders). Seeds are MAC'd with the fuzzer's key and challenge.
+skincap_fuzz(fuzz_control_request SOURCES fuzz_control_request.cpp LIBS skincap_net PkgConfig::SODIUM)

@@ -1,13 +1,17 @@
 // libFuzzer target for the take format's parsers of outside input (docs/take-format.md): the same
-// bytes go to the frames.csv and gt/NNNNNN.csv parsers and to the calib.yml, fabric.yml and
-// take.yml parsers (OpenCV FileStorage from memory). Each must return a value or an Error naming
-// the file, never crash, throw or leak; whatever parses must write back to text that parses to the
-// same value.
+// bytes go to the frames.csv and gt/NNNNNN.csv parsers, to the calib.yml, fabric.yml and take.yml
+// parsers (OpenCV FileStorage from memory) and to the PGM frame check. Each must return a value or
+// an Error naming the file, never crash, throw or leak; whatever parses must write back to text
+// that parses to the same value, and a PGM the check accepts must decode (OpenCV) to exactly the
+// 8-bit image its header describes.
 #include <cstddef>
 #include <cstdint>
 #include <cstdlib>
+#include <cstring>
 #include <string>
 #include <string_view>
+
+#include <opencv2/imgcodecs.hpp>
 
 #include "../../core/src/take_internal.hpp"
 
@@ -96,10 +100,37 @@ void fuzz_fabric(std::string_view text) {
 
 void fuzz_take_yml(std::string_view text) {
     const std::string file = "take.yml";
-    auto version = detail::parse_take_yaml(text, file);
-    check_names_file(version, file);
-    if (version)
-        check(*version >= 1 && *version <= detail::kTakeVersion);
+    auto take = detail::parse_take_yaml(text, file);
+    check_names_file(take, file);
+    if (!take)
+        return;
+    check(take->version >= 1 && take->version <= detail::kTakeVersion);
+    if (take->image_format) {
+        auto yaml = detail::format_take_yaml(*take->image_format, file);
+        check(yaml.ok());
+        auto back = detail::parse_take_yaml(*yaml, file);
+        check(back.ok() && back->image_format == take->image_format);
+    }
+}
+
+void fuzz_pgm(std::string_view bytes) {
+    const std::string file = "left/000000.pgm";
+    auto header = detail::check_pgm(bytes, file);
+    check_names_file(header, file);
+    if (!header)
+        return;
+    const size_t pixels = size_t(header->width) * size_t(header->height);
+    check(header->maxval == 255 && header->data_offset + pixels == bytes.size());
+    std::string copy(bytes);
+    cv::Mat img;
+    try {
+        img = cv::imdecode(cv::Mat(1, int(copy.size()), CV_8U, copy.data()), cv::IMREAD_UNCHANGED);
+    } catch (const cv::Exception&) {
+        check(false);  // the check accepted what OpenCV cannot decode
+    }
+    check(img.type() == CV_8UC1 && img.cols == header->width && img.rows == header->height &&
+          img.isContinuous());
+    check(std::memcmp(img.data, copy.data() + header->data_offset, pixels) == 0);
 }
 
 }  // namespace
@@ -111,5 +142,6 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     fuzz_calibration(text);
     fuzz_fabric(text);
     fuzz_take_yml(text);
+    fuzz_pgm(text);
     return 0;
 }

@@ -7,6 +7,9 @@ skincap_test(test_hal_replay SOURCES test_replay.cpp LIBS skincap_hal_replay ski
 if(SKINCAP_WITH_GPIOD)
   # The trigger on sim lines, and its errors for missing gpio chips and lines.
   skincap_test(test_hal_gpiod SOURCES test_gpiod_trigger.cpp LIBS skincap_hal_gpiod)
+  # The panel: press classification and LED patterns (pure), the button and LED threads on sim
+  # lines, and the errors for a missing gpio chip.
+  skincap_test(test_hal_panel SOURCES test_panel.cpp LIBS skincap_hal_gpiod)
 endif()
 if(SKINCAP_WITH_LIBCAMERA)
   # Camera selection, and open() with no camera present (skipped where cameras are).

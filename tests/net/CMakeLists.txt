@@ -18,3 +18,9 @@ set_tests_properties(net_wire_dissector PROPERTIES SKIP_RETURN_CODE 77)
 # The UDP transport over real sockets on 127.0.0.1 (a lossy relay in the test), the stream
 # recording and the clock offset estimator.
 skincap_test(test_net_udp SOURCES test_udp.cpp LIBS skincap_net_udp)
+
+# The control channel (docs/control-protocol.md): the codec and the key file; then server and
+# client over real TCP on 127.0.0.1 (raw sockets and fake boxes for what each end must refuse).
+skincap_test(test_net_control SOURCES test_control.cpp LIBS skincap_net PkgConfig::SODIUM)
+skincap_test(test_net_control_server SOURCES test_control_server.cpp
+             LIBS skincap_net_control Threads::Threads)

@@ -36,3 +36,15 @@ if(SKINCAP_BLENDER AND NOT CMAKE_CROSSCOMPILING)
 elseif(NOT CMAKE_CROSSCOMPILING)
   message(STATUS "test_tools_export_blender skipped: no blender found (apt-get install blender)")
 endif()
+# `skincap ctl` against a stand-in box (ctl_test_server: a real ControlServer with a scripted
+# handler serving a folder of takes): output, exit codes, fetch. Starts programs: host trees only.
+if(NOT CMAKE_CROSSCOMPILING)
+  add_executable(ctl_test_server ctl_test_server.cpp)
+  target_link_libraries(ctl_test_server PRIVATE skincap_net_control)
+  skincap_component(ctl_test_server)
+  skincap_test(test_tools_ctl SOURCES test_ctl.cpp
+               LIBS nlohmann_json::nlohmann_json Threads::Threads)
+  target_compile_definitions(test_tools_ctl PRIVATE SKINCAP_BIN="$<TARGET_FILE:skincap>"
+                             CTL_SERVER_BIN="$<TARGET_FILE:ctl_test_server>")
+  add_dependencies(test_tools_ctl skincap ctl_test_server)
+endif()

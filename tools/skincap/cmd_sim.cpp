@@ -46,8 +46,6 @@ struct SimArgs {
     double miss_prob = 0.0;
 };
 
-constexpr int64_t kLatencyNs = 150'000;  // trigger edge -> sensor timestamp, as measured on IMX296
-
 std::vector<uint64_t> every(uint32_t n, uint64_t offset, uint64_t total) {
     std::vector<uint64_t> out;
     for (uint64_t k = offset; n > 0 && k < total; k += n) {
@@ -68,7 +66,7 @@ hal::sim::SimRigConfig rig_config(const SimArgs& a, const core::SuitScene& scene
     const auto total = static_cast<uint64_t>(a.frames);
     for (int v = 0; v < 2; ++v) {
         auto& cam = v == 0 ? c.left : c.right;
-        cam.latency_ns = kLatencyNs;
+        cam.latency_ns = hal::kTriggerToTimestampNs;
         cam.timestamp_jitter_ns = 20'000;
         cam.faults.seed = a.seed * 2 + static_cast<uint64_t>(v) + 1;
         cam.faults.drop_probability = a.drop_prob;
@@ -87,17 +85,6 @@ hal::sim::SimRigConfig rig_config(const SimArgs& a, const core::SuitScene& scene
         c.right.faults.late_delay_ns = static_cast<int64_t>(1.5e9 / a.fps);
     }
     return c;
-}
-
-core::PairingConfig pairing_config(double fps) {
-    core::PairingConfig p;
-    p.expected_latency_ns = kLatencyNs;
-    // Wide enough for trigger and timestamp jitter, well below half a period.
-    p.tolerance_ns = std::min<int64_t>(2'000'000, static_cast<int64_t>(0.2e9 / fps));
-    p.max_pending_edges = 16;
-    p.max_pending_frames = 8;
-    p.max_ready_pairs = 8;
-    return p;
 }
 
 void check(const Status& st, const std::string& what) {
@@ -136,7 +123,8 @@ int run_sim(const SimArgs& a) {
         throw std::runtime_error("sim rig: " + rig.error().message);
     }
     auto capture =
-        hal::PairedCapture::create((*rig)->cameras(), (*rig)->trigger(), pairing_config(a.fps));
+        hal::PairedCapture::create((*rig)->cameras(), (*rig)->trigger(),
+                                   hal::live_pairing_config(a.fps, hal::PairingMode::settled));
     if (!capture) {
         throw std::runtime_error("pairing: " + capture.error().message);
     }

@@ -13,11 +13,13 @@ using Runner = std::function<int()>;
 struct Command {
     CLI::App* app = nullptr;
     Runner run;
+    int usage_exit = 0;  // non-zero: the exit code of a command line error in this subcommand
 };
 
 // One line per subcommand; each lives in cmd_<name>.cpp.
 // (Filled in as subcommands land.)
 Command register_calibrate(CLI::App& app);
+Command register_ctl(CLI::App& app);
 Command register_export(CLI::App& app);
 Command register_reconstruct(CLI::App& app);
 Command register_recv(CLI::App& app);

@@ -15,6 +15,7 @@ int main(int argc, char** argv) {
 
     std::vector<skincap::tools::Command> commands;
     commands.push_back(skincap::tools::register_calibrate(app));
+    commands.push_back(skincap::tools::register_ctl(app));
     commands.push_back(skincap::tools::register_export(app));
     commands.push_back(skincap::tools::register_reconstruct(app));
     commands.push_back(skincap::tools::register_recv(app));
@@ -25,7 +26,12 @@ int main(int argc, char** argv) {
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
-        return app.exit(e);
+        const int rc = app.exit(e);
+        // Scripts tell bad usage apart from other failures where a subcommand says so (ctl: 2).
+        for (const auto& c : commands)
+            if (rc != 0 && c.usage_exit != 0 && argc > 1 && c.app->get_name() == argv[1])
+                return c.usage_exit;
+        return rc;
     }
     for (auto& c : commands) {
         if (c.app != nullptr && c.app->parsed()) {

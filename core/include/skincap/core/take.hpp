@@ -39,13 +39,23 @@ struct TakeFrame {
     cv::Mat left, right;  // CV_8UC1, calibration's image size
 };
 
+// The file format of a take's frames; all frames of a take have the same one.
+//   png: left/NNNNNN.png, zlib level 1 (~40 ms per 1456x1088 image here: not at camera rate).
+//   pgm: left/NNNNNN.pgm, binary netpbm P5, 8-bit, uncompressed (~0.1 ms per image, ~1.6 MB).
+enum class ImageFormat { png, pgm };
+
+struct TakeWriterOptions {
+    ImageFormat format = ImageFormat::png;
+};
+
 // Writes a take into DIR.partial/ and renames it to DIR on finish(), so a take that was cut short
 // is never mistaken for a whole one.
 class TakeWriter {
   public:
     static Result<std::unique_ptr<TakeWriter>> create(const std::filesystem::path& dir,
                                                       const StereoCalibration& calib,
-                                                      const FabricInfo& fabric);
+                                                      const FabricInfo& fabric,
+                                                      const TakeWriterOptions& options = {});
     ~TakeWriter();
     TakeWriter(const TakeWriter&) = delete;
     TakeWriter& operator=(const TakeWriter&) = delete;
@@ -64,8 +74,8 @@ class TakeWriter {
 
 class TakeReader {
   public:
-    // Validates the whole folder up front (calib.yml, fabric.yml, frame files present and numbered
-    // without gaps, metadata rows); errors name the file and the field.
+    // Validates the whole folder up front (calib.yml, fabric.yml, frame files present, of one
+    // format and numbered without gaps, metadata rows); errors name the file and the field.
     static Result<std::unique_ptr<TakeReader>> open(const std::filesystem::path& dir);
     ~TakeReader();
     TakeReader(const TakeReader&) = delete;
@@ -77,6 +87,8 @@ class TakeReader {
     size_t frame_count() const;
     bool has_metadata() const;
     bool has_ground_truth() const;
+    // The frames' format, from the files present (take.yml's image_format when there are none).
+    ImageFormat image_format() const;
     const FrameMeta& meta(size_t index) const;
 
     // Reads and checks one pair (readable, 8-bit grayscale, size as calib.yml states).

@@ -8,6 +8,7 @@
 
 #include <array>
 #include <cstdint>
+#include <filesystem>
 #include <functional>
 #include <memory>
 #include <vector>
@@ -64,6 +65,28 @@ enum class TrackStage { refine = 0, triangulate = 1, validate = 2, occlusion = 3
 constexpr int kTrackStages = 5;
 const char* track_stage_name(TrackStage s);
 
+// What a restarted tracker needs to go on where the last one stopped: the lattice as it had grown
+// (corners that joined after the rest pose keep their grid coordinates, so their identity), and
+// each corner's last position, image points and X-corner kind. Velocities and the images of the
+// last frame are not kept: a resumed tracker predicts no motion for its first frame.
+struct TrackerSnapshot {
+    uint64_t frames = 0;               // frames the tracker had tracked
+    std::vector<cv::Point2i> grid_uv;  // every vertex: the rest model's first, in its order
+    std::vector<cv::Point3f> pos_mm;   // last position [mm, left camera]
+    std::vector<uint8_t> state;        // last VertexState
+    std::array<std::vector<cv::Point2f>, 2> px;   // last image point per view [px]
+    std::array<std::vector<uint8_t>, 2> found;    // found on its X-corner in the last frame
+    std::array<std::vector<int8_t>, 2> polarity;  // at rest (+1/-1, 0 unknown)
+    std::array<std::vector<uint16_t>, 2> bright;  // last bright-sector bisector, 0xFFFF unknown
+
+    size_t vertex_count() const { return grid_uv.size(); }
+};
+
+// OpenCV FileStorage YAML, written to FILE.tmp and renamed over FILE, so a reader (a restart after
+// a crash) sees the old snapshot or the new one, never half of one. Errors name the file and key.
+Status save_tracker_snapshot(const std::filesystem::path& file, const TrackerSnapshot& s);
+Result<TrackerSnapshot> load_tracker_snapshot(const std::filesystem::path& file);
+
 class Tracker {
   public:
     static Result<std::unique_ptr<Tracker>> create(const RestModel& rest,
@@ -84,6 +107,11 @@ class Tracker {
     std::shared_ptr<const MeshTopology> topology() const;
     const std::vector<cv::Point2f>& image_points(int view) const;
     const std::vector<uint8_t>& found(int view) const;
+    // The state a restart resumes from (see TrackerSnapshot); restore() takes it into a tracker
+    // created from the same rest model (its vertices must be the snapshot's first), which then
+    // tracks its next frame from those positions. invalid_argument when it does not fit.
+    TrackerSnapshot snapshot() const;
+    Status restore(const TrackerSnapshot& s);
     double mu_mm() const;
     double sigma_mm() const;  // the floored sigma the criterion uses
 

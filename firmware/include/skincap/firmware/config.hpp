@@ -60,6 +60,35 @@ struct QueueSection {
     uint32_t record = 16;  // pairs waiting for the recorder (drop-oldest)
 };
 
+struct RestSection {
+    // At start, with no rest model in state_dir: learn one from the first pair that shows the
+    // fabric (learn), or wait until asked by `skincap ctl rest` or the button (wait).
+    bool learn_at_start = true;
+    uint32_t attempt_ms = 2000;  // an asked capture tries the pairs of this long, then fails
+};
+
+struct TrackingStateSection {
+    uint32_t save_period_ms = 1000;  // the tracker's snapshot to state_dir this often (0: never)
+    // A snapshot younger than this is resumed at start (a crash and restart); an older one
+    // describes a pose the actor has long left, and tracking starts from the rest model.
+    uint32_t resume_max_age_s = 10;
+};
+
+struct ControlSection {
+    std::string key_file;                 // pre-shared key; "": the control port is not opened
+    std::string listen = "0.0.0.0:9871";  // ADDR:PORT (TCP)
+};
+
+struct PanelSection {
+    bool enabled = false;  // hardware: a push button and a status LED on gpio lines
+    std::string chip = "gpiochip0";
+    uint32_t button_line = 27, led_line = 22;
+    bool button_active_low = true;  // pressed pulls the line low (pull-up)
+    bool led_active_low = false;
+    uint32_t long_press_ms = 1500;  // held this long: start or stop a take
+    uint32_t rest_countdown_s = 0;  // a short press captures the rest pose after this countdown
+};
+
 struct DaemonConfig {
     std::filesystem::path source;  // the file it came from (for messages)
     Backend backend = Backend::sim;
@@ -68,11 +97,17 @@ struct DaemonConfig {
     TriggerSection trigger;
     StreamSection stream;
     QueueSection queues;
+    RestSection rest;
+    TrackingStateSection tracking_state;
+    ControlSection control;
+    PanelSection panel;
     double fabric_square_mm = 20.0;  // the suit's checker square at rest (hardware) [mm]
     std::filesystem::path state_dir = "/var/lib/skincap";  // rest model, tracking state
-    std::filesystem::path record_dir;  // "": no recording; else a take per run below it
-    uint32_t health_period_ms = 5000;  // health line to the journal and STATUS=
-    uint64_t max_frames = 0;           // stop after this many trigger pulses (0: run until SIGTERM)
+    std::filesystem::path record_dir;   // takes go below it ("": this box cannot record)
+    bool record_at_start = false;       // a take named BOX-UTCSTAMP from start to stop
+    std::string record_format = "png";  // take frames: png (small) or pgm (fast)
+    uint32_t health_period_ms = 5000;   // health line to the journal and STATUS=
+    uint64_t max_frames = 0;  // stop after this many trigger pulses (0: run until SIGTERM)
 };
 
 // Parses text (origin names it in messages). Errors: invalid_argument naming origin and key.

@@ -15,6 +15,19 @@ namespace skincap::hal {
 
 using StereoFrame = core::FramePair<Frame>;
 
+// The IMX296's delay from the trigger edge to its frame's sensor timestamp [ns] (measured); the sim
+// cameras use it too.
+constexpr int64_t kTriggerToTimestampNs = 150'000;
+
+// The pairing of a live capture at rate_hz. Immediate (the box): a complete pair goes out at once,
+// without waiting an edge to settle (that would cost a frame period of latency), and few edges
+// stay pending: undecided edges hold the other camera's frames and so its buffers, and while one
+// camera stalls a deep pending list would starve the other (pairs queued + pending < buffers).
+// Settled (`skincap sim`, whose faults include frames that arrive after the next edge): each edge
+// waits for the next before it is decided.
+enum class PairingMode { immediate, settled };
+core::PairingConfig live_pairing_config(double rate_hz, PairingMode mode);
+
 class PairedCapture {
   public:
     // Borrows rig and trigger (a trigger that can report edges).

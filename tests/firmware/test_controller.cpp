@@ -1,0 +1,277 @@
+// The box's operator in process: skincapd's pipeline in simulation (sim trigger and cameras, the
+// real pairing, core, publisher and recorder) driven through the Controller, as the control
+// channel and the panel drive it: rest pose, takes, listing and fetching, refusals; the button
+// and the status LED through the sim gpio lines.
+#include "skincap/firmware/controller.hpp"
+
+#include <time.h>
+
+#include <chrono>
+#include <fstream>
+#include <sstream>
+#include <thread>
+
+#include <gtest/gtest.h>
+
+#include "../core/temp_dir.hpp"
+#include "skincap/core/take.hpp"
+#include "skincap/hal/gpiod/lines.hpp"
+
+namespace skincap::firmware {
+namespace {
+
+namespace fs = std::filesystem;
+using net::control::Reply;
+using net::control::Request;
+using nlohmann::json;
+
+int64_t mono_ns() {
+    timespec ts{};
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return int64_t(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
+
+// Polls cond every 20 ms for up to limit_s: bounds a hang, assumes nothing of the machine's speed.
+template <typename F>
+bool eventually(F cond, double limit_s = 60) {
+    const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(limit_s);
+    while (std::chrono::steady_clock::now() < until) {
+        if (cond())
+            return true;
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return cond();
+}
+
+class ControllerTest : public ::testing::Test {
+  protected:
+    void SetUp() override {
+        cfg_.backend = Backend::sim;
+        cfg_.sim.scenario = "occlusion";
+        cfg_.sim.prerender_frames = 24;
+        cfg_.rest.learn_at_start = false;  // as on set: the rest pose is asked for
+        cfg_.state_dir = dir_.path() / "state";
+        cfg_.record_dir = dir_.path() / "takes";
+        cfg_.stream.destination = "127.0.0.1:9";  // discard: nobody listens
+        auto p = Pipeline::create(cfg_);
+        ASSERT_TRUE(p.ok()) << p.error().message;
+        pipeline_ = std::move(*p);
+        ASSERT_TRUE(pipeline_->start().ok());
+        ctl_ = std::make_unique<Controller>(*pipeline_, cfg_);
+    }
+    void TearDown() override {
+        ctl_.reset();
+        if (pipeline_) {
+            EXPECT_TRUE(pipeline_->stop().ok());
+        }
+    }
+    Reply call(const std::string& cmd, json args = json::object()) {
+        Request r;
+        r.command = cmd;
+        r.args = std::move(args);
+        Reply out = ctl_->handle(r);
+        EXPECT_TRUE(out.body.contains("state")) << cmd << ": every reply carries the state";
+        return out;
+    }
+    std::string mode() { return call("status").body["state"]["mode"]; }
+
+    test::TempDir dir_{"skincap_controller"};
+    DaemonConfig cfg_;
+    std::unique_ptr<Pipeline> pipeline_;
+    std::unique_ptr<Controller> ctl_;
+};
+
+TEST_F(ControllerTest, RestStartStopTakesFetch) {
+    Reply r = call("status");
+    ASSERT_TRUE(r.ok);
+    EXPECT_EQ(r.body["state"]["mode"], "idle");
+    EXPECT_TRUE(r.body["state"]["rest"].is_null());
+    EXPECT_EQ(r.body["state"]["stream"], "127.0.0.1:9");
+    // Tracking needs a rest pose: nothing is tracked before.
+    ASSERT_TRUE(eventually([&] { return pipeline_->health().paired >= 5; }));
+    EXPECT_EQ(pipeline_->health().tracked, 0u);
+
+    r = call("rest", {{"countdown_s", 0.2}});
+    ASSERT_TRUE(r.ok) << r.error;
+    const json& res = r.body["result"];
+    EXPECT_GE(res["vertices"].get<int>(), 40);
+    EXPECT_GE(res["rows"].get<int>(), 5);
+    EXPECT_GE(res["cols"].get<int>(), 5);
+    EXPECT_NEAR(res["mu_mm"].get<double>(), 20.0, 0.5);
+    EXPECT_LT(res["sigma_mm"].get<double>(), 0.5);
+    EXPECT_EQ(r.body["state"]["mode"], "tracking");
+    EXPECT_TRUE(fs::exists(cfg_.state_dir / "rest_model.yml"));
+    ASSERT_TRUE(eventually([&] { return pipeline_->health().tracked >= 5; }));
+    EXPECT_TRUE(call("rest", {{"countdown_s", 31}}).error.find("countdown_s") != std::string::npos);
+
+    r = call("start", {{"name", "t1"}});
+    ASSERT_TRUE(r.ok) << r.error;
+    EXPECT_EQ(r.body["state"]["mode"], "recording");
+    EXPECT_EQ(r.body["state"]["take"], "t1");
+    EXPECT_TRUE(call("start", {{"name", "t1"}}).ok);  // the same again: idempotent
+    r = call("start", {{"name", "t2"}});
+    EXPECT_FALSE(r.ok);
+    EXPECT_NE(r.error.find("'t1' is running"), std::string::npos) << r.error;
+    r = call("rest");
+    EXPECT_FALSE(r.ok);
+    EXPECT_NE(r.error.find("stop it"), std::string::npos) << r.error;
+    EXPECT_FALSE(call("files", {{"name", "t1"}}).ok);  // being recorded
+    ASSERT_TRUE(eventually([&] { return pipeline_->health().recorded >= 5; }));
+
+    r = call("stop");
+    ASSERT_TRUE(r.ok) << r.error;
+    EXPECT_EQ(r.body["state"]["mode"], "tracking");
+    EXPECT_TRUE(call("stop").ok);                      // nothing running: idempotent
+    EXPECT_FALSE(call("start", {{"name", "t1"}}).ok);  // exists on the box
+
+    r = call("takes");
+    ASSERT_TRUE(r.ok);
+    ASSERT_EQ(r.body["takes"].size(), 1u) << r.body.dump();
+    const json& t = r.body["takes"][0];
+    EXPECT_EQ(t["name"], "t1");
+    EXPECT_TRUE(t["complete"].get<bool>());
+    auto reader = core::TakeReader::open(cfg_.record_dir / "t1");
+    ASSERT_TRUE(reader.ok()) << reader.error().message;
+    EXPECT_EQ(t["frames"].get<size_t>(), (*reader)->frame_count());
+    EXPECT_GE((*reader)->frame_count(), 5u);
+
+    r = call("files", {{"name", "t1"}});
+    ASSERT_TRUE(r.ok) << r.error;
+    bool has_calib = false;
+    for (const auto& f : r.body["files"])
+        has_calib = has_calib || f["path"] == "calib.yml";
+    EXPECT_TRUE(has_calib) << r.body.dump();
+    std::ifstream in(cfg_.record_dir / "t1" / "calib.yml", std::ios::binary);
+    const std::string want((std::istreambuf_iterator<char>(in)), {});
+    std::string got;
+    for (uint64_t off = 0;;) {
+        r = call("fetch",
+                 {{"name", "t1"}, {"file", "calib.yml"}, {"offset", off}, {"length", 100}});
+        ASSERT_TRUE(r.ok) << r.error;
+        got.append(r.data.begin(), r.data.end());
+        off += r.data.size();
+        if (r.body["eof"].get<bool>())
+            break;
+    }
+    EXPECT_EQ(got, want);
+    // Nothing outside a take's listed files, and no take name that is a path.
+    EXPECT_FALSE(call("fetch", {{"name", "t1"}, {"file", "../state/rest_model.yml"}}).ok);
+    EXPECT_FALSE(call("fetch", {{"name", "t1"}, {"file", "/etc/passwd"}}).ok);
+    EXPECT_FALSE(call("fetch", {{"name", ".."}, {"file", "rest_model.yml"}}).ok);
+    EXPECT_FALSE(call("files", {{"name", "nope"}}).ok);
+    EXPECT_FALSE(call("fetch", {{"name", "t1"}, {"file", "calib.yml"}, {"offset", 1u << 30}}).ok);
+
+    // A take that only streams; a destination change.
+    r = call("start", {{"name", "live"}, {"record", false}});
+    ASSERT_TRUE(r.ok) << r.error;
+    EXPECT_FALSE(fs::exists(cfg_.record_dir / "live"));
+    EXPECT_TRUE(call("stop").ok);
+    EXPECT_TRUE(call("stream", {{"destination", "127.0.0.1:19"}}).ok);
+    EXPECT_EQ(call("status").body["state"]["stream"], "127.0.0.1:19");
+    EXPECT_FALSE(call("stream", {{"destination", "nowhere"}}).ok);
+    EXPECT_FALSE(call("start", {{"name", "../evil"}}).ok);
+    EXPECT_FALSE(call("frobnicate").ok);
+    EXPECT_GE(ctl_->counters().refused, 10u);
+}
+
+TEST_F(ControllerTest, ButtonAndLedThroughTheSimLines) {
+    auto in = std::make_unique<hal::gpiod::ScriptedInputLine>("sim-button");
+    hal::gpiod::ScriptedInputLine* button_line = in.get();
+    hal::gpiod::ButtonConfig bc;
+    bc.long_press_ns = 600'000'000;
+    auto button = hal::gpiod::Button::start(std::move(in), bc,
+                                            [&](hal::gpiod::Press p) { ctl_->on_press(p); });
+    ASSERT_TRUE(button.ok()) << button.error().message;
+    auto out = std::make_unique<hal::gpiod::RecordingLine>(100000, "sim-led");
+    hal::gpiod::RecordingLine* led_line = out.get();
+    auto led = hal::gpiod::StatusLed::start(std::move(out));
+    ASSERT_TRUE(led.ok());
+    ctl_->set_led(led->get());
+    ASSERT_TRUE(eventually([&] {
+        ctl_->tick(mono_ns());
+        return ctl_->led_pattern() == hal::gpiod::LedPattern::idle;
+    }));
+    // Active low: pressed pulls the line down. A 150 ms press is short: the rest pose.
+    auto press = [&](int64_t hold_ns) {
+        const int64_t t = mono_ns();
+        button_line->push({t, false});
+        button_line->push({t + hold_ns, true});
+    };
+    press(150'000'000);
+    ASSERT_TRUE(eventually([&] {
+        ctl_->tick(mono_ns());
+        return pipeline_->health().rest_vertices > 0 &&
+               ctl_->led_pattern() == hal::gpiod::LedPattern::tracking;
+    })) << call("status").body.dump();
+    EXPECT_TRUE(eventually([&] { return led_line->level(); }));  // tracking: steady on
+    // A long press starts a take, another stops it.
+    press(900'000'000);
+    ASSERT_TRUE(eventually([&] {
+        ctl_->tick(mono_ns());
+        return ctl_->led_pattern() == hal::gpiod::LedPattern::recording;
+    })) << call("status").body.dump();
+    const std::string take = call("status").body["state"]["take"];
+    EXPECT_EQ(take.rfind("take-", 0), 0u) << take;
+    ASSERT_TRUE(eventually([&] { return pipeline_->health().recorded >= 3; }));
+    press(900'000'000);
+    ASSERT_TRUE(eventually([&] {
+        ctl_->tick(mono_ns());
+        return ctl_->led_pattern() == hal::gpiod::LedPattern::tracking;
+    }));
+    EXPECT_TRUE(fs::is_directory(cfg_.record_dir / take));
+    const auto c = ctl_->counters();
+    EXPECT_EQ(c.short_presses, 1u);
+    EXPECT_EQ(c.long_presses, 2u);
+    EXPECT_EQ((*button)->counters().short_presses, 1u);
+    // The recording pattern blinks: the recorded line has gone low and high again while it ran.
+    size_t changes = 0;
+    for (const auto& ch : led_line->changes())
+        changes += 1, (void)ch;
+    EXPECT_GE(changes, 3u);
+    (*button)->stop();
+    (*led)->stop();
+    ctl_->set_led(nullptr);
+    EXPECT_FALSE(led_line->level());
+}
+
+}  // namespace
+}  // namespace skincap::firmware
+
+namespace skincap::firmware {
+namespace {
+
+// A rest capture that sees no pair (the left camera stalled from the first trigger) fails at its
+// deadline saying so, and the LED shows a fault.
+TEST(ControllerFaults, RestCaptureWithoutFramesFailsAndSaysWhy) {
+    test::TempDir dir("skincap_controller");
+    DaemonConfig cfg;
+    cfg.sim.prerender_frames = 4;
+    cfg.sim.faults.stall_left_at = 0;
+    cfg.sim.faults.stall_frames = 1'000'000;
+    cfg.rest.learn_at_start = false;
+    cfg.rest.attempt_ms = 300;
+    cfg.state_dir = dir.path() / "state";
+    cfg.stream.destination = "127.0.0.1:9";
+    auto p = Pipeline::create(cfg);
+    ASSERT_TRUE(p.ok()) << p.error().message;
+    ASSERT_TRUE((*p)->start().ok());
+    Controller ctl(**p, cfg);
+    net::control::Request r;
+    r.command = "rest";
+    const auto reply = ctl.handle(r);
+    EXPECT_FALSE(reply.ok);
+    EXPECT_EQ(reply.body["result"]["reason"], "no frames") << reply.body.dump();
+    EXPECT_NE(reply.error.find("no frames"), std::string::npos) << reply.error;
+    EXPECT_EQ(reply.body["state"]["mode"], "idle");
+    ctl.tick(mono_ns());
+    EXPECT_EQ(ctl.led_pattern(), hal::gpiod::LedPattern::fault);
+    r.command = "start";
+    r.args = {{"name", "x"}};
+    const auto no_dir = ctl.handle(r);
+    EXPECT_FALSE(no_dir.ok);
+    EXPECT_NE(no_dir.error.find("record_dir"), std::string::npos) << no_dir.error;
+    EXPECT_TRUE((*p)->stop().ok());
+}
+
+}  // namespace
+}  // namespace skincap::firmware
