@@ -11,7 +11,7 @@ if(SKINCAP_FUZZ)
   return()
 endif()
 
-add_library(skincap_firmware STATIC src/pipeline.cpp src/controller.cpp)
+add_library(skincap_firmware STATIC src/pipeline.cpp src/controller.cpp src/take_name.cpp)
 # The controller: the control channel's requests (net codec, server) and the panel (hal gpiod's
 # button and LED, also on sim lines).
 target_link_libraries(skincap_firmware PUBLIC skincap_firmware_config skincap_hal skincap_hal_sim

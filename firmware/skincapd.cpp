@@ -79,6 +79,9 @@ bool write_summary(const std::filesystem::path& file, const firmware::Health& h,
     e << YAML::Key << "latency_p50_ms" << YAML::Value << double(h.latency_p50_ns) / 1e6;
     e << YAML::Key << "latency_p99_ms" << YAML::Value << double(h.latency_p99_ns) / 1e6;
     e << YAML::Key << "latency_max_ms" << YAML::Value << double(h.latency_max_ns) / 1e6;
+    e << YAML::Key << "latency_mean_ms" << YAML::Value << double(h.latency_mean_ns) / 1e6;
+    e << YAML::Key << "trigger_to_capture_ms" << YAML::Value
+      << double(h.trigger_to_capture_ns) / 1e6;
     e << YAML::Key << "track_ms_mean" << YAML::Value << h.track_ms_mean;
     e << YAML::Key << "rest_from_state" << YAML::Value << h.rest_from_state;
     e << YAML::Key << "tracking_from_state" << YAML::Value << h.tracking_from_state;

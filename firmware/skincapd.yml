@@ -10,6 +10,7 @@ sim:
   seed: 3
   square_mm: 20            # checker square of the simulated suit at rest [mm]
   prerender_frames: 240    # rendered ahead of time, then played forwards and backwards
+  readout_us: 0            # a frame is handed over this long after its exposure ends (readout)
   faults:                  # simulated device faults, for tests (all off)
     drop_probability: 0    # each camera loses a frame with this probability
     stall_left_at: 0       # the left camera ignores the triggers from this pulse ...

@@ -8,8 +8,9 @@
 #   SKINCAP_DEMO_OUT     folder for the results (default out/demo-<date>-<time>)
 #   SKINCAP_DEMO_FRAMES  trigger pulses (default 600: 10 s at 60 Hz)
 #   SKINCAP_DEMO_PORT    UDP port on 127.0.0.1 (default 9870)
-#   SKINCAP_DEMO_RECORD_FORMAT  the take's frames: png (default, ~1.1 MB a pair; the recorder keeps
-#                        what it can and counts the rest) or pgm (3.2 MB a pair, keeps up at 60 Hz)
+#   SKINCAP_DEMO_RECORD_FORMAT  the take's frames: pgm (default: 3.2 MB a pair, 1.9 GB for 600
+#                        frames, keeps up at 60 Hz) or png (~1.1 MB a pair; here the recorder keeps
+#                        about a quarter of the pairs and counts the rest)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/install-deps.sh
@@ -28,7 +29,7 @@ stream: {destination: '127.0.0.1:$port'}
 state_dir: '$out/state'
 record_dir: '$out/takes'
 record_at_start: true
-record_format: ${SKINCAP_DEMO_RECORD_FORMAT:-png}
+record_format: ${SKINCAP_DEMO_RECORD_FORMAT:-pgm}
 health_period_ms: 2000
 YML
 # recv runs until skincapd has ended (then SIGTERM); --seconds only bounds a run that hangs.
@@ -57,10 +58,14 @@ print(f"  tracked    {d['tracked']} mesh frames of {d['vertices']} vertices ({d[
       f"core step {d['track_ms_mean']:.2f} ms)")
 print(f"  published  {d['published']} ({d['publish_failures']} send failures)")
 print(f"  received   {fr['complete']} complete, {fr['partial']} partial, {fr['lost']} lost")
-print(f"  latency    trigger -> sent: p50 {d['latency_p50_ms']:.2f} ms, p99 {d['latency_p99_ms']:.2f} ms, "
-      f"max {d['latency_max_ms']:.2f} ms (the rest pose's own frame waits for its learning)")
-print(f"             capture (mid-exposure) -> received, all frames (skincap recv): "
-      f"p50 {lat.get('p50', float('nan')):.2f} ms, p99 {lat.get('p99', float('nan')):.2f} ms")
+nan, t2c = float('nan'), d['trigger_to_capture_ms']
+print(f"  latency    trigger -> received: mean {lat.get('mean', nan) + t2c:.2f} ms, "
+      f"p99 {lat.get('p99', nan) + t2c:.2f} ms, all frames (skincap recv's capture (mid-exposure) -> "
+      f"received, mean {lat.get('mean', nan):.2f} ms p99 {lat.get('p99', nan):.2f} ms, plus skincapd's "
+      f"trigger -> mid-exposure, {t2c:.2f} ms)")
+print(f"             trigger -> sent (skincapd): mean {d['latency_mean_ms']:.2f} ms, p50 "
+      f"{d['latency_p50_ms']:.2f} ms, p99 {d['latency_p99_ms']:.2f} ms, max {d['latency_max_ms']:.2f} ms "
+      f"(the rest pose's own frame waits for its learning)")
 print(f"  accuracy   state-0 RMSE {d['state0_rmse_mm']:.4f} mm, coverage {d['coverage']:.4f}, "
       f"identity errors {d['identity_errors']} ({d['scored_frames']} frames against the ground truth)")
 print(f"  recorded   {d['recorded']} pairs ({d['record_dropped']} dropped by the recorder)")

@@ -11,6 +11,8 @@
 
 #include "skincap/core/triangulation.hpp"
 
+#include "storage_check.hpp"
+
 namespace skincap::core {
 namespace {
 
@@ -310,17 +312,12 @@ Result<RestModel> RestModel::load(const std::filesystem::path& file) {
         fs["rest_px_right"] >> px1;
         fs["polarity"] >> pol;
         const int n = uv.rows;
-        auto shape = [&](const cv::Mat& mat, int cols, int type, const char* k) -> Status {
-            if (mat.rows != n || mat.cols != cols || mat.type() != type)
-                return make_error(Errc::parse_error, name + ": key '" + std::string(k) +
-                                                         "' must be " + std::to_string(n) + "x" +
-                                                         std::to_string(cols));
-            return {};
-        };
-        if (uv.cols != 2 || uv.type() != CV_32S || n < 1)
-            return make_error(Errc::parse_error, name + ": key 'grid_uv' must be Nx2 integers");
-        for (auto s : {shape(pos, 3, CV_32F, "rest_pos_mm"), shape(px0, 2, CV_32F, "rest_px_left"),
-                       shape(px1, 2, CV_32F, "rest_px_right"), shape(pol, 2, CV_8S, "polarity")})
+        using detail::check_shape;
+        for (auto s : {detail::check_grid(uv, name, "grid_uv"),
+                       check_shape(pos, n, 3, CV_32F, name, "rest_pos_mm"),
+                       check_shape(px0, n, 2, CV_32F, name, "rest_px_left"),
+                       check_shape(px1, n, 2, CV_32F, name, "rest_px_right"),
+                       check_shape(pol, n, 2, CV_8S, name, "polarity")})
             if (!s)
                 return s.error();
         if (!(m.square_mm > 0) || !(m.mu_mm > 0) || !(m.sigma_mm >= 0))

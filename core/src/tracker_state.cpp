@@ -3,6 +3,8 @@
 
 #include "skincap/core/tracker.hpp"
 
+#include "storage_check.hpp"
+
 namespace skincap::core {
 
 namespace {
@@ -83,17 +85,12 @@ Result<TrackerSnapshot> load_tracker_snapshot(const std::filesystem::path& file)
         fs["image_px"] >> px;
         fs["corner_kind"] >> kind;
         const int n = uv.rows;
-        auto shape = [&](const cv::Mat& m, int cols, int type, const char* k) -> Status {
-            if (m.rows != n || m.cols != cols || m.type() != type)
-                return make_error(Errc::parse_error, name + ": key '" + std::string(k) +
-                                                         "' must be " + std::to_string(n) + "x" +
-                                                         std::to_string(cols));
-            return {};
-        };
-        if (n < 1 || uv.cols != 2 || uv.type() != CV_32S)
-            return make_error(Errc::parse_error, name + ": key 'grid_uv' must be Nx2 integers");
-        for (auto st : {shape(pos, 3, CV_32F, "pos_mm"), shape(state, 1, CV_8U, "state"),
-                        shape(px, 4, CV_32F, "image_px"), shape(kind, 6, CV_32S, "corner_kind")})
+        using detail::check_shape;
+        for (auto st : {detail::check_grid(uv, name, "grid_uv"),
+                        check_shape(pos, n, 3, CV_32F, name, "pos_mm"),
+                        check_shape(state, n, 1, CV_8U, name, "state"),
+                        check_shape(px, n, 4, CV_32F, name, "image_px"),
+                        check_shape(kind, n, 6, CV_32S, name, "corner_kind")})
             if (!st)
                 return st.error();
         TrackerSnapshot s;

@@ -131,6 +131,10 @@ DaemonConfig parse(const YAML::Node& root) {
                     [&](const YAML::Node& v, const std::string& kk) {
                         c.sim.prerender_frames = u32(v, kk, 2, 3600);
                     }},
+                   {"readout_us",
+                    [&](const YAML::Node& v, const std::string& kk) {
+                        c.sim.readout_us = u32(v, kk, 0, 1'000'000);
+                    }},
                    {"faults", [&](const YAML::Node& v, const std::string& kk) {
                         auto& f = c.sim.faults;
                         section(

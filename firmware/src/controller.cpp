@@ -4,9 +4,10 @@
 #include <chrono>
 #include <ctime>
 #include <fstream>
-#include <regex>
 
 #include <spdlog/spdlog.h>
+
+#include "skincap/firmware/take_name.hpp"
 
 namespace skincap::firmware {
 namespace {
@@ -15,21 +16,6 @@ namespace fs = std::filesystem;
 using hal::gpiod::LedPattern;
 using net::control::Reply;
 using nlohmann::json;
-
-// The same rule as Pipeline::start_take: a plain folder name, never a path.
-bool valid_take_name(const std::string& s) {
-    static const std::regex re("[A-Za-z0-9][A-Za-z0-9._-]{0,63}");
-    return std::regex_match(s, re);
-}
-
-std::string utc_stamp() {
-    const std::time_t t = std::time(nullptr);
-    std::tm tm{};
-    gmtime_r(&t, &tm);
-    char buf[32];
-    std::strftime(buf, sizeof buf, "%Y%m%dT%H%M%SZ", &tm);
-    return buf;
-}
 
 json health_json(const Health& h) {
     return json{{"triggers", h.triggers},
@@ -111,7 +97,7 @@ Reply Controller::refuse(const std::string& why) const {
     r.body["state"] = state_json();
     {
         std::lock_guard<std::mutex> lock(mu_);
-        ++const_cast<ControllerCounters&>(counters_).refused;
+        ++counters_.refused;
     }
     return r;
 }

@@ -7,10 +7,11 @@
 #include <ctime>
 #include <mutex>
 #include <optional>
-#include <regex>
 #include <thread>
 #include <vector>
 
+#include <pthread.h>
+#include <sched.h>
 #include <sys/resource.h>
 #include <sys/syscall.h>
 #include <unistd.h>
@@ -23,6 +24,7 @@
 #include "skincap/core/take.hpp"
 #include "skincap/core/tracker.hpp"
 #include "skincap/firmware/bounded_queue.hpp"
+#include "skincap/firmware/take_name.hpp"
 #include "skincap/hal/clock.hpp"
 #include "skincap/hal/paired_capture.hpp"
 #include "skincap/hal/sim/prerendered_source.hpp"
@@ -62,15 +64,6 @@ struct RestRequest {
     std::string last_error;
 };
 
-std::string utc_stamp() {
-    const std::time_t t = std::time(nullptr);
-    std::tm tm{};
-    gmtime_r(&t, &tm);
-    char buf[32];
-    std::strftime(buf, sizeof buf, "%Y%m%dT%H%M%SZ", &tm);
-    return buf;
-}
-
 int64_t pct(std::vector<int64_t> v, double p) {
     if (v.empty())
         return 0;
@@ -91,7 +84,12 @@ std::string rest_reason(const std::string& message) {
 }
 
 void lower_priority(const char* who) {
-    // Linux nice values are per thread: this thread takes what CPU capture and core leave.
+    // This thread takes only the CPU capture and core leave. SCHED_IDLE: any normal thread that
+    // wakes preempts it at once (a niced thread still holds a core for a scheduler slice, which
+    // showed in the core's latency). Per thread on Linux; nice is the fallback.
+    sched_param none{};
+    if (::pthread_setschedparam(::pthread_self(), SCHED_IDLE, &none) == 0)
+        return;
     if (::setpriority(PRIO_PROCESS, id_t(::syscall(SYS_gettid)), 10) != 0)
         spdlog::warn("{}: could not lower its priority", who);
 }
@@ -146,6 +144,7 @@ struct Pipeline::Impl {
     Health h;
     core::PairingCounters pairing;  // the capture thread's, copied after each poll
     std::vector<int64_t> latency_ns, step_ns;
+    double capture_after_trigger_sum_ns = 0;  // over the tracked pairs
     size_t sample_next = 0;
     RestRequest rest_req;
     uint64_t rest_next_id = 1, rest_done_id = 0;
@@ -159,6 +158,19 @@ struct Pipeline::Impl {
     std::unique_ptr<core::TakeWriter> writer;
     std::atomic<bool> recording{false}, streaming{true}, recorder_busy{false};
     std::atomic<uint64_t> record_gen{0};
+    std::mutex drain_mu;  // the recorder's progress, waited on by stop_take
+    std::condition_variable drain_cv;
+    void recorder_idle() {
+        {
+            std::lock_guard<std::mutex> lock(drain_mu);
+            recorder_busy = false;
+        }
+        drain_cv.notify_all();
+    }
+
+    // The tracker snapshot's age is its age when the daemon started, not after the sim's
+    // prerendering (seconds the actor did not move in).
+    const fs::file_time_type created_at = fs::file_time_type::clock::now();
 
     explicit Impl(const DaemonConfig& c)
         : cfg(c), pairs(c.queues.pairs), records(c.queues.record) {}
@@ -217,6 +229,7 @@ Status Pipeline::Impl::build_sim() {
     rc.trigger.faults.jitter_ns = int64_t(f.jitter_us * 1000.0);
     for (auto* cam : {&rc.left, &rc.right}) {
         cam->latency_ns = hal::kTriggerToTimestampNs;
+        cam->readout_ns = int64_t(cfg.sim.readout_us) * 1000;
         cam->timestamp_jitter_ns = 20'000;
         cam->faults.drop_probability = f.drop_probability;
         cam->faults.seed = cfg.sim.seed * 2 + (cam == &rc.left ? 1 : 2);
@@ -408,11 +421,11 @@ void Pipeline::Impl::resume(std::unique_ptr<core::Tracker>& tracker, uint64_t& n
     std::error_code ec;
     const auto written = fs::last_write_time(snap_file, ec);
     if (!ec) {
-        const auto age = fs::file_time_type::clock::now() - written;
+        const auto age = created_at - written;
         const double age_s = std::chrono::duration<double>(age).count();
         if (age_s > double(cfg.tracking_state.resume_max_age_s)) {
             spdlog::info(
-                "{} is {:.0f} s old (tracking_state.resume_max_age_s {}): tracking "
+                "{} was {:.0f} s old at start (tracking_state.resume_max_age_s {}): tracking "
                 "starts from the rest model",
                 snap_file.string(), age_s, cfg.tracking_state.resume_max_age_s);
         } else if (auto snap = core::load_tracker_snapshot(snap_file); !snap) {
@@ -423,7 +436,7 @@ void Pipeline::Impl::resume(std::unique_ptr<core::Tracker>& tracker, uint64_t& n
         } else {
             next_index = snap->frames;
             from_snapshot = true;
-            spdlog::info("tracking resumed from {} ({:.1f} s old, {} vertices, frame {})",
+            spdlog::info("tracking resumed from {} ({:.1f} s old at start, {} vertices, frame {})",
                          snap_file.string(), age_s, snap->vertex_count(), snap->frames);
         }
     }
@@ -621,9 +634,9 @@ void Pipeline::Impl::core_loop() {
         if (sent)
             first_published = true;
         if (scene) {
-            // After the send, off the latency: the truth of the prerendered frame this pulse
-            // showed.
-            const auto gt = scene->ground_truth(source->scene_time_ns(trigger_seq));
+            // After the send; the truth of the frame this pulse showed was computed with it
+            // ahead of time (live it costs ~7 ms here, and the next pair would wait for it).
+            const auto& gt = source->ground_truth(trigger_seq);
             if (!scoring)
                 scoring = scorer.begin(mesh, gt).ok();
             else
@@ -642,6 +655,7 @@ void Pipeline::Impl::core_loop() {
             h.identity_errors = sc.identity_errors;
         }
         ++h.tracked;
+        capture_after_trigger_sum_ns += double(capture_ns - trigger_ns);
         h.published += sent;
         h.publish_failures += stream && !sent;
         h.unstreamed += !stream;
@@ -686,14 +700,14 @@ void Pipeline::Impl::record_loop() {
         std::lock_guard<std::mutex> lock(take_mu);
         if (!writer || r->take_gen != record_gen) {
             // Queued before its take ended.
-            recorder_busy = false;
+            recorder_idle();
             count([](Health& x) { ++x.record_dropped; });
             continue;
         }
         // Pairs the queue dropped leave no gap in the take's numbering; their trigger_seq does.
         r->meta.index = writer->frames_written();
         auto st = writer->write_frame(r->meta, r->left, r->right);
-        recorder_busy = false;
+        recorder_idle();
         count([&](Health& x) {
             x.recorded += bool(st);
             x.record_errors += !st;
@@ -849,8 +863,7 @@ Result<RestOutcome> Pipeline::capture_rest(int64_t countdown_ns) {
 
 Status Pipeline::start_take(const std::string& name, bool record, bool stream) {
     Impl& m = *impl_;
-    static const std::regex valid("[A-Za-z0-9][A-Za-z0-9._-]{0,63}");
-    if (!std::regex_match(name, valid))
+    if (!valid_take_name(name))
         return make_error(
             Errc::invalid_argument,
             "take name '" + name + "': 1 to 64 of A-Z a-z 0-9 . _ -, not starting with . _ or -");
@@ -913,10 +926,11 @@ Status Pipeline::stop_take() {
     }
     m.recording = false;
     // What is queued for the recorder belongs to the take: let it be written (bounded).
-    const int64_t until = m.clock.now_ns() + 30'000'000'000;
-    while ((m.records.size() > 0 || m.recorder_busy) && m.record_thread.joinable() &&
-           m.clock.now_ns() < until)
-        std::this_thread::sleep_for(milliseconds(5));
+    if (m.record_thread.joinable()) {
+        std::unique_lock<std::mutex> lock(m.drain_mu);
+        m.drain_cv.wait_for(lock, std::chrono::seconds(30),
+                            [&] { return m.records.size() == 0 && !m.recorder_busy; });
+    }
     Status result;
     uint64_t frames = 0;
     {
@@ -983,6 +997,12 @@ Health Pipeline::health() const {
     for (int64_t s : step)
         sum += double(s);
     out.track_ms_mean = step.empty() ? 0 : sum / double(step.size()) / 1e6;
+    double lsum = 0;
+    for (int64_t s : lat)
+        lsum += double(s);
+    out.latency_mean_ns = lat.empty() ? 0 : int64_t(lsum / double(lat.size()));
+    out.trigger_to_capture_ns =
+        out.tracked ? int64_t(m.capture_after_trigger_sum_ns / double(out.tracked)) : 0;
     out.streaming = m.streaming;
     if (!m.started)
         out.mode = Mode::starting;

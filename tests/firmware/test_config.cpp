@@ -20,6 +20,7 @@ TEST(DaemonConfig, ShippedFileIsTheDefaults) {
     EXPECT_EQ(c->backend, d.backend);
     EXPECT_EQ(c->sim.scenario, d.sim.scenario);
     EXPECT_EQ(c->sim.prerender_frames, d.sim.prerender_frames);
+    EXPECT_EQ(c->sim.readout_us, d.sim.readout_us);
     EXPECT_EQ(c->cameras.width_px, d.cameras.width_px);
     EXPECT_EQ(c->cameras.exposure_us, d.cameras.exposure_us);
     EXPECT_EQ(c->trigger.rate_hz, d.trigger.rate_hz);
@@ -32,7 +33,8 @@ TEST(DaemonConfig, ShippedFileIsTheDefaults) {
 
 TEST(DaemonConfig, ReadsEveryKind) {
     auto c = parse_config(
-        "backend: hardware\nsim: {scenario: fast, seed: 9, prerender_frames: 30}\n"
+        "backend: hardware\nsim: {scenario: fast, seed: 9, prerender_frames: 30, readout_us: "
+        "1500}\n"
         "cameras: {left: imx296, exposure_us: 2000, gain: 2.5}\n"
         "trigger: {role: slave, line: 4, rate_hz: 30}\n"
         "stream: {destination: '239.1.2.3:9000', box_name: box2}\nqueues: {pairs: 2}\n"
@@ -43,6 +45,7 @@ TEST(DaemonConfig, ReadsEveryKind) {
     EXPECT_EQ(c->sim.scenario, "fast");
     EXPECT_EQ(c->sim.seed, 9u);
     EXPECT_EQ(c->sim.prerender_frames, 30u);
+    EXPECT_EQ(c->sim.readout_us, 1500u);
     EXPECT_EQ(c->cameras.left, "imx296");
     EXPECT_EQ(c->cameras.exposure_us, 2000u);
     EXPECT_DOUBLE_EQ(c->cameras.gain, 2.5);
@@ -84,6 +87,7 @@ TEST(DaemonConfig, RejectsBadValuesNamingTheKey) {
         {"state_dir: ''\n", "state_dir: must not be empty"},
         {"max_frames: [3]\n", "max_frames: must be an integer"},
         {"sim: {seed: 1.5}\n", "sim.seed: must be an integer"},
+        {"sim: {readout_us: -1}\n", "sim.readout_us"},
         {"{{{\n", "t.yml: not valid YAML"},
         {"queues: {pairs: 12}\n", "queues.pairs: must be below cameras.buffers (12)"},
     };

@@ -191,11 +191,18 @@ TEST_F(ControllerTest, ButtonAndLedThroughTheSimLines) {
         ctl_->tick(mono_ns());
         return ctl_->led_pattern() == hal::gpiod::LedPattern::idle;
     }));
-    // Active low: pressed pulls the line down. A 150 ms press is short: the rest pose.
+    // Active low: pressed pulls the line down. A 150 ms press is short: the rest pose. A finger
+    // presses again only after it has let go: the next press starts 100 ms after the last release
+    // (a press pushed before the last release's stamp would merge with it into one press).
+    int64_t released_ns = 0;
     auto press = [&](int64_t hold_ns) {
+        const int64_t wait_ns = released_ns + 100'000'000 - mono_ns();
+        if (wait_ns > 0)
+            std::this_thread::sleep_for(std::chrono::nanoseconds(wait_ns));
         const int64_t t = mono_ns();
+        released_ns = t + hold_ns;
         button_line->push({t, false});
-        button_line->push({t + hold_ns, true});
+        button_line->push({released_ns, true});
     };
     press(150'000'000);
     ASSERT_TRUE(eventually([&] {
@@ -271,6 +278,52 @@ TEST(ControllerFaults, RestCaptureWithoutFramesFailsAndSaysWhy) {
     EXPECT_FALSE(no_dir.ok);
     EXPECT_NE(no_dir.error.find("record_dir"), std::string::npos) << no_dir.error;
     EXPECT_TRUE((*p)->stop().ok());
+}
+
+}  // namespace
+}  // namespace skincap::firmware
+
+namespace skincap::firmware {
+namespace {
+
+// A restart resumes the tracker's snapshot if it was young enough when the daemon started: the
+// seconds the start-up takes (the sim renders its frames, cameras open) do not age it. The pause
+// between create() and start() stands for a long start-up.
+TEST(PipelineResume, SnapshotAgeIsItsAgeAtStart) {
+    test::TempDir dir("skincap_pipeline");
+    DaemonConfig cfg;
+    cfg.sim.scenario = "occlusion";
+    cfg.sim.prerender_frames = 24;
+    cfg.state_dir = dir.path() / "state";
+    cfg.stream.destination = "127.0.0.1:9";
+    cfg.max_frames = 30;
+    {
+        auto p = Pipeline::create(cfg);
+        ASSERT_TRUE(p.ok()) << p.error().message;
+        ASSERT_TRUE((*p)->start().ok());
+        ASSERT_TRUE(eventually([&] { return (*p)->finished(); }));
+        ASSERT_TRUE((*p)->stop().ok());
+        EXPECT_GT((*p)->health().state_saves, 0u);
+    }
+    const fs::path snap = cfg.state_dir / "tracker_state.yml";
+    ASSERT_TRUE(fs::exists(snap));
+    cfg.tracking_state.resume_max_age_s = 6;
+    auto resumed = [&](std::chrono::seconds age) {
+        fs::last_write_time(snap, fs::file_time_type::clock::now() - age);
+        auto p = Pipeline::create(cfg);
+        EXPECT_TRUE(p.ok()) << p.error().message;
+        if (!p.ok())
+            return false;
+        std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+        EXPECT_TRUE((*p)->start().ok());
+        EXPECT_TRUE(eventually([&] { return (*p)->tracking(); }));
+        const Health h = (*p)->health();
+        EXPECT_TRUE((*p)->stop().ok());
+        EXPECT_TRUE(h.rest_from_state);
+        return h.tracking_from_state;
+    };
+    EXPECT_TRUE(resumed(std::chrono::seconds(5)));   // 5 s at start, 6.5 s once started
+    EXPECT_FALSE(resumed(std::chrono::seconds(7)));  // too old: from the rest model
 }
 
 }  // namespace

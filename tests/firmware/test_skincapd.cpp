@@ -96,6 +96,12 @@ TEST(Skincapd, StreamsToRecvOnLoopbackWithNothingLost) {
     EXPECT_EQ(j["frames"]["complete"].get<int>(), s["published"].as<int>()) << j.dump();
     EXPECT_EQ(j["frames"]["lost"].get<int>(), 0) << j.dump();
     EXPECT_TRUE(fs::exists(rig.state / "rest_model.yml"));
+    // A frame exists once its exposure (4 ms, from 150 us after the edge) has ended: no mesh is
+    // sent sooner, and none arrives sooner than half an exposure after its capture_ns.
+    EXPECT_NEAR(s["trigger_to_capture_ms"].as<double>(), 0.15 + 2.0, 0.05);
+    EXPECT_GE(s["latency_p50_ms"].as<double>(), 4.1);
+    EXPECT_GE(s["latency_mean_ms"].as<double>(), 4.1);
+    EXPECT_GE(j["latency_ms"]["min"].get<double>(), 1.9) << j.dump();
     (void)rec;
 }
 

@@ -14,6 +14,27 @@
 namespace skincap::hal {
 namespace {
 
+// The backends' edge queue: oldest first, the newest refused when full, wrapping around.
+TEST(EdgeRing, FifoRefusesWhenFullAndWraps) {
+    EdgeRing r(2);
+    EXPECT_TRUE(r.empty());
+    EXPECT_FALSE(r.pop());
+    EXPECT_TRUE(r.push({0, 100}));
+    EXPECT_TRUE(r.push({1, 200}));
+    EXPECT_FALSE(r.push({2, 300}));  // full: the caller counts it lost
+    EXPECT_EQ(r.pop()->sequence, 0u);
+    EXPECT_TRUE(r.push({3, 400}));  // wraps
+    EXPECT_EQ(r.pop()->timestamp_ns, 200);
+    EXPECT_EQ(r.pop()->sequence, 3u);
+    EXPECT_TRUE(r.empty());
+    EXPECT_TRUE(r.push({4, 500}));
+    r.clear();
+    EXPECT_FALSE(r.pop());
+    EdgeRing one(0);  // at least one slot
+    EXPECT_TRUE(one.push({0, 1}));
+    EXPECT_FALSE(one.push({1, 2}));
+}
+
 TEST(SystemClock, IsMonotonicAndSleeps) {
     SystemClock clock;
     const int64_t t0 = clock.now_ns();

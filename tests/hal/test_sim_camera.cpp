@@ -197,6 +197,31 @@ TEST(SimCamera, LateFrameIsDeliveredAfterLaterOnes) {
     EXPECT_EQ(b.take_indices(), (std::vector<uint64_t>{4, 5}));
 }
 
+// As a real camera, a frame exists only once its exposure has ended and it has been read out:
+// latencies from the trigger include the exposure.
+TEST(SimCamera, WithReadoutAFrameIsHandedOverAfterItsExposure) {
+    SimCameraConfig c;
+    c.readout_ns = 500'000;
+    Bench b(c);
+    b.step();  // pulse 0 at kT0: exposes 3000 us from kT0 + kLatency
+    EXPECT_TRUE(b.take().empty());
+    const int64_t due = kT0 + kLatency + 3'000'000 + 500'000;
+    b.clock.advance_ns(due - 1 - b.clock.now_ns());
+    EXPECT_TRUE(b.take().empty());
+    b.clock.advance_ns(1);
+    auto frames = b.take();
+    ASSERT_EQ(frames.size(), 1u);
+    EXPECT_EQ(stamped_index(frames[0].image()), 0u);
+    EXPECT_EQ(frames[0].timestamp_ns(), kT0 + kLatency);  // the exposure's start, as before
+    EXPECT_EQ(b.cam->counters().frames, 1u);
+    SimCameraConfig bad;
+    bad.readout_ns = -2;
+    SimClock clock;
+    SimLine line;
+    StampScene scene;
+    EXPECT_FALSE(SimCamera::create(line, scene, clock, bad).ok());
+}
+
 TEST(SimCamera, StallIgnoresTriggersThenRecovers) {
     SimCameraConfig c;
     c.faults.stall_at_trigger = 1;

@@ -135,6 +135,8 @@ TEST_F(RecvStream, StreamedFramesArriveAsTheSamePlyFilesAndReplay) {
     EXPECT_EQ(j["latency_ms"]["samples"], kFrames);
     EXPECT_TRUE(j["latency_ms"].contains("p50"));
     EXPECT_TRUE(j["latency_ms"].contains("p99"));
+    EXPECT_GE(j["latency_ms"]["mean"].get<double>(), j["latency_ms"]["min"].get<double>());
+    EXPECT_LE(j["latency_ms"]["mean"].get<double>(), j["latency_ms"]["max"].get<double>());
     EXPECT_GE(j["latency_ms"]["min"].get<double>(), 0.0) << "receive - capture - offset";
     EXPECT_GT(j["datagrams"]["received"].get<int>(), kFrames);
     EXPECT_EQ(j["datagrams"]["received"], j["datagrams"]["accepted"]);

@@ -169,6 +169,10 @@ nlohmann::json summary_json(const RecvArgs& a, const net::StreamReceiver& sr, Fr
     auto& lat = sink.latencies();
     nlohmann::json l = {{"samples", lat.size()}};
     if (!lat.empty()) {
+        double sum = 0;
+        for (int64_t x : lat)
+            sum += double(x);
+        l["mean"] = sum / double(lat.size()) / 1e6;
         l["p50"] = ms(net::percentile(lat, 50));
         l["p90"] = ms(net::percentile(lat, 90));
         l["p99"] = ms(net::percentile(lat, 99));

@@ -98,7 +98,7 @@ Status GpiodTrigger::start_pulses_at(const PulseTrain& train, int64_t first_slot
         // No input wired back: the edges are the ones driven, stamped on the pulse thread.
         cb = [this](uint64_t, int64_t t_ns) { push_edge(t_ns); };
         std::lock_guard lock(mu_);
-        edge_head_ = edge_n_ = 0;
+        edges_.clear();
         edge_seq_ = 0;
         reporting_ = true;
     }
@@ -132,12 +132,10 @@ void GpiodTrigger::push_edge(int64_t t_ns) {
     {
         std::lock_guard lock(mu_);
         const TriggerEdge edge{edge_seq_++, t_ns};
-        if (edge_n_ == edges_.size()) {
+        if (!edges_.push(edge)) {
             ++counters_.lost_edges;
             return;
         }
-        edges_[(edge_head_ + edge_n_) % edges_.size()] = edge;
-        ++edge_n_;
         ++counters_.edges;
     }
     edge_cv_.notify_one();
@@ -159,18 +157,16 @@ Result<TriggerEdge> GpiodTrigger::wait_edge(int64_t timeout_ns) {
     std::unique_lock lock(mu_);
     if (timeout_ns > 0) {  // a poll (0) must not cost a futex call
         edge_cv_.wait_for(lock, std::chrono::nanoseconds(timeout_ns),
-                          [&] { return edge_n_ > 0 || !reporting_; });
+                          [&] { return !edges_.empty() || !reporting_; });
     }
-    if (edge_n_ == 0) {
+    const auto e = edges_.pop();
+    if (!e) {
         if (!reporting_) {
             return make_error(Errc::unavailable, config_.id + ": not running");
         }
         return make_error(Errc::timeout, config_.id + ": no edge within the timeout");
     }
-    const TriggerEdge e = edges_[edge_head_];
-    edge_head_ = (edge_head_ + 1) % edges_.size();
-    --edge_n_;
-    return e;
+    return *e;
 }
 
 TriggerCounters GpiodTrigger::counters() const {

@@ -7,12 +7,14 @@ PrerenderedSource::PrerenderedSource(const core::SuitScene& scene, uint32_t n, d
                                      const std::function<void(uint32_t, uint32_t)>& progress) {
     n = std::max<uint32_t>(n, 2);
     times_ns_.resize(n);
+    truth_.resize(n);
     for (int v = 0; v < 2; ++v)
         frames_[v].resize(n);
     for (uint32_t k = 0; k < n; ++k) {
         times_ns_[k] = int64_t(double(k) * 1e9 / rate_hz) + int64_t(exposure_us) * 500;
         for (int v = 0; v < 2; ++v)
             scene.render(v, times_ns_[k], k, frames_[v][k]);
+        truth_[k] = scene.ground_truth(times_ns_[k]);
         if (progress)
             progress(k + 1, n);
     }

@@ -10,8 +10,9 @@ Result<std::unique_ptr<SimCamera>> SimCamera::create(SimLine& line, SceneSource&
     if (config.view != 0 && config.view != 1) {
         return make_error(Errc::invalid_argument, config.id + ": view must be 0 or 1");
     }
-    if (config.timestamp_jitter_ns < 0 || f.late_delay_ns < 0 || f.drop_probability < 0 ||
-        f.drop_probability > 1 || f.late_probability < 0 || f.late_probability > 1) {
+    if (config.timestamp_jitter_ns < 0 || f.late_delay_ns < 0 || config.readout_ns < -1 ||
+        f.drop_probability < 0 || f.drop_probability > 1 || f.late_probability < 0 ||
+        f.late_probability > 1) {
         return make_error(Errc::invalid_argument,
                           config.id + ": jitter and delay must be >= 0, probabilities in [0, 1]");
     }
@@ -82,6 +83,11 @@ Status SimCamera::stop() {
 }
 
 Result<Frame> SimCamera::wait_frame(int64_t timeout_ns) {
+    {
+        // Frames held back (late, or not yet read out) come out as soon as they are due.
+        std::lock_guard lock(mu_);
+        release_due(clock_.now_ns());
+    }
     return queue_.pop(timeout_ns);
 }
 
@@ -226,8 +232,14 @@ void SimCamera::on_pulse(const SimPulse& pulse) {
     if (!running_ || pool != pool_) {
         return;  // stopped or reconfigured meanwhile: `frame` goes back to its pool
     }
-    if (late_ns > 0) {
-        delayed_.push_back(Delayed{clock_.now_ns() + late_ns, std::move(frame)});
+    int64_t due_ns = late_ns > 0 ? clock_.now_ns() + late_ns : 0;
+    if (config_.readout_ns >= 0) {
+        const int64_t read_ns =
+            frame.timestamp_ns() + int64_t{frame.exposure_us()} * 1000 + config_.readout_ns;
+        due_ns = std::max(due_ns, read_ns + late_ns);
+    }
+    if (due_ns > clock_.now_ns()) {
+        delayed_.push_back(Delayed{due_ns, std::move(frame)});
         return;
     }
     if (queue_.push(std::move(frame))) {

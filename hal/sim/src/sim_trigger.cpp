@@ -63,7 +63,7 @@ Status SimTrigger::set_train(const PulseTrain& train, int64_t first_slot_ns) {
     rng_.seed(config_.faults.seed);  // each start replays the same faults
     live_ = false;
     std::lock_guard lock(mu_);
-    edge_head_ = edge_n_ = 0;
+    edges_.clear();
     armed_ = true;
     return {};
 }
@@ -168,11 +168,9 @@ Status SimTrigger::do_slot() {
         }
         ++counters_.pulses;
         const TriggerEdge edge{edge_seq_++, rise_ns};
-        if (lose || edge_n_ == edges_.size()) {
+        if (lose || !edges_.push(edge)) {
             ++counters_.lost_edges;
         } else {
-            edges_[(edge_head_ + edge_n_) % edges_.size()] = edge;
-            ++edge_n_;
             ++counters_.edges;
         }
     }
@@ -186,18 +184,16 @@ Result<TriggerEdge> SimTrigger::wait_edge(int64_t timeout_ns) {
     std::unique_lock lock(mu_);
     if (timeout_ns > 0) {  // a poll (0) must not cost a futex call
         edge_cv_.wait_for(lock, std::chrono::nanoseconds(timeout_ns),
-                          [&] { return edge_n_ > 0 || !armed_; });
+                          [&] { return !edges_.empty() || !armed_; });
     }
-    if (edge_n_ == 0) {
+    const auto e = edges_.pop();
+    if (!e) {
         if (!armed_) {
             return make_error(Errc::unavailable, config_.id + ": not running");
         }
         return make_error(Errc::timeout, config_.id + ": no edge within the timeout");
     }
-    const TriggerEdge e = edges_[edge_head_];
-    edge_head_ = (edge_head_ + 1) % edges_.size();
-    --edge_n_;
-    return e;
+    return *e;
 }
 
 TriggerCounters SimTrigger::counters() const {

@@ -21,6 +21,9 @@ struct SimSection {
     // Frames rendered before the trigger starts (rendering a full-size pair is slower than a
     // frame period on the box's CPU); the cameras then play them forwards and backwards.
     uint32_t prerender_frames = 240;
+    // A sim camera hands a frame over this long after its exposure ends (a real sensor's readout
+    // and transfer; 0: at the exposure's end), so latencies from the trigger include the exposure.
+    uint32_t readout_us = 0;
     // Faults of the simulated devices, for testing the daemon (all off by default).
     struct Faults {
         double drop_probability = 0;  // each camera loses a frame with this probability

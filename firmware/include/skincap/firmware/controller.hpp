@@ -68,7 +68,7 @@ class Controller {
     Pipeline& pipeline_;
     DaemonConfig cfg_;
     mutable std::mutex mu_;
-    ControllerCounters counters_;
+    mutable ControllerCounters counters_;  // refuse() counts from const handlers
     hal::gpiod::StatusLed* led_ = nullptr;
     hal::gpiod::LedPattern pattern_ = hal::gpiod::LedPattern::off;
     int64_t fault_until_ns_ = 0;

@@ -47,7 +47,10 @@ struct Health {
     uint64_t recorded = 0, record_dropped = 0, record_errors = 0;
     // Trigger edge -> the mesh's last datagram sent [ns]: percentiles over the last 1000 frames,
     // the maximum over all frames.
-    int64_t latency_p50_ns = 0, latency_p99_ns = 0, latency_max_ns = 0;
+    int64_t latency_p50_ns = 0, latency_p99_ns = 0, latency_max_ns = 0, latency_mean_ns = 0;
+    // Trigger edge -> mid-exposure of the pair (the mesh's capture_ns), mean over the tracked
+    // pairs [ns]: a receiver's capture -> receipt latency plus this is trigger -> receipt.
+    int64_t trigger_to_capture_ns = 0;
     double track_ms_mean = 0;          // core step per frame [ms], last 1000 frames
     bool rest_from_state = false;      // the rest model came from state_dir (a restart)
     bool tracking_from_state = false;  // and the tracker resumed from its saved snapshot

@@ -10,6 +10,7 @@ sim:
   seed: 3
   square_mm: 20            # checker square of the simulated suit at rest [mm]
   prerender_frames: 240    # rendered ahead of time, then played forwards and backwards
+  readout_us: 0            # a frame is handed over this long after its exposure ends (readout)
 
 cameras:
   left: ""                 # libcamera camera id or model of the left view (hardware)

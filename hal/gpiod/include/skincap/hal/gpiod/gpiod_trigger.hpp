@@ -74,8 +74,7 @@ class GpiodTrigger final : public Trigger {
 
     mutable std::mutex mu_;  // edges and counters
     std::condition_variable edge_cv_;
-    std::vector<TriggerEdge> edges_;  // ring, capacity config_.edge_queue
-    size_t edge_head_ = 0, edge_n_ = 0;
+    EdgeRing edges_;  // capacity config_.edge_queue
     uint64_t edge_seq_ = 0;
     bool reporting_ = false;  // wait_edge answers (input monitored, or pulses running)
     TriggerCounters counters_;

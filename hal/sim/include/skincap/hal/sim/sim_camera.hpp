@@ -39,7 +39,11 @@ struct SimCameraConfig {
     int view = 0;                     // 0 left, 1 right: which view of the scene it renders
     int64_t latency_ns = 0;           // trigger edge -> start of exposure (sensor timestamp)
     int64_t timestamp_jitter_ns = 0;  // sensor timestamp noise, uniform +-
-    int64_t scene_epoch_ns = 0;       // clock time of scene time 0
+    // When a frame is handed over. -1: at its trigger pulse (stepped tests: no wall time passes).
+    // >= 0: this long after its exposure ends (the sensor's readout), as a real camera, so
+    // latencies measured from the trigger or the exposure include the exposure (the live box).
+    int64_t readout_ns = -1;
+    int64_t scene_epoch_ns = 0;  // clock time of scene time 0
     SimCameraFaults faults;
 };
 

@@ -97,8 +97,7 @@ class SimTrigger final : public Trigger {
 
     mutable std::mutex mu_;  // edges, counters, injected faults
     std::condition_variable edge_cv_;
-    std::vector<TriggerEdge> edges_;  // ring, capacity config_.edge_queue
-    size_t edge_head_ = 0, edge_n_ = 0;
+    EdgeRing edges_;  // capacity config_.edge_queue
     TriggerCounters counters_;
     uint32_t inject_miss_ = 0, inject_lose_ = 0;
 
