@@ -306,20 +306,14 @@ Result<RestModel> RestModel::load(const std::filesystem::path& file) {
         if (!fs["right_offset"].empty())
             fs["right_offset"] >> m.right_offset;
         cv::Mat uv, pos, px0, px1, pol;
-        fs["grid_uv"] >> uv;
-        fs["rest_pos_mm"] >> pos;
-        fs["rest_px_left"] >> px0;
-        fs["rest_px_right"] >> px1;
-        fs["polarity"] >> pol;
+        if (auto st = detail::read_vertex_arrays(fs, name, "grid_uv", uv,
+                                                 {{"rest_pos_mm", &pos, 3, CV_32F},
+                                                  {"rest_px_left", &px0, 2, CV_32F},
+                                                  {"rest_px_right", &px1, 2, CV_32F},
+                                                  {"polarity", &pol, 2, CV_8S}});
+            !st)
+            return st.error();
         const int n = uv.rows;
-        using detail::check_shape;
-        for (auto s : {detail::check_grid(uv, name, "grid_uv"),
-                       check_shape(pos, n, 3, CV_32F, name, "rest_pos_mm"),
-                       check_shape(px0, n, 2, CV_32F, name, "rest_px_left"),
-                       check_shape(px1, n, 2, CV_32F, name, "rest_px_right"),
-                       check_shape(pol, n, 2, CV_8S, name, "polarity")})
-            if (!s)
-                return s.error();
         if (!(m.square_mm > 0) || !(m.mu_mm > 0) || !(m.sigma_mm >= 0))
             return make_error(Errc::parse_error,
                               name + ": square_mm, mu_mm, sigma_mm out of range");

@@ -1,7 +1,9 @@
-// Shape checks of the arrays read back from skincap's OpenCV FileStorage files (rest model,
-// tracker state): an error names the file and the key, and no half-read array is used.
+// Reading the per-vertex arrays of skincap's OpenCV FileStorage files (rest model, tracker
+// state): the grid and each array are checked for shape and type, and an error names the file
+// and the key, so no half-read array is used.
 #pragma once
 
+#include <initializer_list>
 #include <string>
 
 #include <opencv2/core.hpp>
@@ -10,20 +12,27 @@
 
 namespace skincap::core::detail {
 
-// An N x 2 integer grid with N >= 1 (the lattice's grid coordinates).
-inline Status check_grid(const cv::Mat& uv, const std::string& file, const char* key) {
+struct VertexArray {
+    const char* key;
+    cv::Mat* out;
+    int cols, type;  // one row per vertex
+};
+
+// The N x 2 integer grid under grid_key (N >= 1), then each array, N rows of its cols and type.
+inline Status read_vertex_arrays(const cv::FileStorage& fs, const std::string& file,
+                                 const char* grid_key, cv::Mat& uv,
+                                 std::initializer_list<VertexArray> arrays) {
+    fs[grid_key] >> uv;
     if (uv.rows < 1 || uv.cols != 2 || uv.type() != CV_32S)
         return make_error(Errc::parse_error,
-                          file + ": key '" + std::string(key) + "' must be Nx2 integers");
-    return {};
-}
-
-// rows x cols of the given type (one row per vertex).
-inline Status check_shape(const cv::Mat& m, int rows, int cols, int type, const std::string& file,
-                          const char* key) {
-    if (m.rows != rows || m.cols != cols || m.type() != type)
-        return make_error(Errc::parse_error, file + ": key '" + std::string(key) + "' must be " +
-                                                 std::to_string(rows) + "x" + std::to_string(cols));
+                          file + ": key '" + std::string(grid_key) + "' must be Nx2 integers");
+    for (const auto& a : arrays) {
+        fs[a.key] >> *a.out;
+        if (a.out->rows != uv.rows || a.out->cols != a.cols || a.out->type() != a.type)
+            return make_error(Errc::parse_error, file + ": key '" + std::string(a.key) +
+                                                     "' must be " + std::to_string(uv.rows) + "x" +
+                                                     std::to_string(a.cols));
+    }
     return {};
 }
 

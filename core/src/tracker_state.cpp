@@ -79,20 +79,14 @@ Result<TrackerSnapshot> load_tracker_snapshot(const std::filesystem::path& file)
         if (!(frames >= 0 && frames < 1e15))
             return make_error(Errc::parse_error, name + ": key 'frames' out of range");
         cv::Mat uv, pos, state, px, kind;
-        fs["grid_uv"] >> uv;
-        fs["pos_mm"] >> pos;
-        fs["state"] >> state;
-        fs["image_px"] >> px;
-        fs["corner_kind"] >> kind;
+        if (auto st = detail::read_vertex_arrays(fs, name, "grid_uv", uv,
+                                                 {{"pos_mm", &pos, 3, CV_32F},
+                                                  {"state", &state, 1, CV_8U},
+                                                  {"image_px", &px, 4, CV_32F},
+                                                  {"corner_kind", &kind, 6, CV_32S}});
+            !st)
+            return st.error();
         const int n = uv.rows;
-        using detail::check_shape;
-        for (auto st : {detail::check_grid(uv, name, "grid_uv"),
-                        check_shape(pos, n, 3, CV_32F, name, "pos_mm"),
-                        check_shape(state, n, 1, CV_8U, name, "state"),
-                        check_shape(px, n, 4, CV_32F, name, "image_px"),
-                        check_shape(kind, n, 6, CV_32S, name, "corner_kind")})
-            if (!st)
-                return st.error();
         TrackerSnapshot s;
         s.frames = uint64_t(frames);
         const size_t N = size_t(n);

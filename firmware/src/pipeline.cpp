@@ -4,7 +4,6 @@
 #include <chrono>
 #include <condition_variable>
 #include <cstdio>
-#include <ctime>
 #include <mutex>
 #include <optional>
 #include <thread>
@@ -63,6 +62,13 @@ struct RestRequest {
     uint64_t tries = 0;
     std::string last_error;
 };
+
+double mean(const std::vector<int64_t>& v) {
+    double sum = 0;
+    for (int64_t x : v)
+        sum += double(x);
+    return v.empty() ? 0 : sum / double(v.size());
+}
 
 int64_t pct(std::vector<int64_t> v, double p) {
     if (v.empty())
@@ -979,6 +985,8 @@ Health Pipeline::health() const {
         step = m.step_ns;
         pc = m.pairing;
         rest_active = m.rest_req.active;
+        out.trigger_to_capture_ns =
+            m.h.tracked ? int64_t(m.capture_after_trigger_sum_ns / double(m.h.tracked)) : 0;
     }
     const auto l = m.rig->camera(0).counters(), r = m.rig->camera(1).counters();
     const auto t = m.trigger->counters();
@@ -993,16 +1001,8 @@ Health Pipeline::health() const {
                    pc.unmatched_frames + pc.late;
     out.latency_p50_ns = pct(lat, 50);
     out.latency_p99_ns = pct(lat, 99);
-    double sum = 0;
-    for (int64_t s : step)
-        sum += double(s);
-    out.track_ms_mean = step.empty() ? 0 : sum / double(step.size()) / 1e6;
-    double lsum = 0;
-    for (int64_t s : lat)
-        lsum += double(s);
-    out.latency_mean_ns = lat.empty() ? 0 : int64_t(lsum / double(lat.size()));
-    out.trigger_to_capture_ns =
-        out.tracked ? int64_t(m.capture_after_trigger_sum_ns / double(out.tracked)) : 0;
+    out.track_ms_mean = mean(step) / 1e6;
+    out.latency_mean_ns = int64_t(mean(lat));
     out.streaming = m.streaming;
     if (!m.started)
         out.mode = Mode::starting;
