@@ -219,7 +219,10 @@ TEST(SimCamera, WithReadoutAFrameIsHandedOverAfterItsExposure) {
     SimClock clock;
     SimLine line;
     StampScene scene;
-    EXPECT_FALSE(SimCamera::create(line, scene, clock, bad).ok());
+    auto refused = SimCamera::create(line, scene, clock, bad);
+    ASSERT_FALSE(refused.ok());
+    EXPECT_NE(refused.error().message.find("readout_ns"), std::string::npos)
+        << refused.error().message;
 }
 
 TEST(SimCamera, StallIgnoresTriggersThenRecovers) {

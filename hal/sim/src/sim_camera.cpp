@@ -14,7 +14,9 @@ Result<std::unique_ptr<SimCamera>> SimCamera::create(SimLine& line, SceneSource&
         f.drop_probability < 0 || f.drop_probability > 1 || f.late_probability < 0 ||
         f.late_probability > 1) {
         return make_error(Errc::invalid_argument,
-                          config.id + ": jitter and delay must be >= 0, probabilities in [0, 1]");
+                          config.id +
+                              ": jitter and delay must be >= 0, readout_ns >= -1, "
+                              "probabilities in [0, 1]");
     }
     std::unique_ptr<SimCamera> cam(new SimCamera(line, scene, clock, config));
     cam->token_ = line.subscribe([c = cam.get()](const SimPulse& p) { c->on_pulse(p); });
