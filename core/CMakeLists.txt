@@ -1,34 +1,40 @@
-# skincap_core: the paper's algorithms, frame pairing, the mesh model, the take format.
-# Standard library, Eigen and OpenCV only (scripts/check-layering.sh checks the includes too).
-add_library(skincap_core STATIC
-  src/result.cpp
-  src/calibration.cpp
-  src/take.cpp
-  src/take_csv.cpp
-  src/take_io.cpp
-  src/csv.cpp
-  src/scene.cpp
-  src/frame_pairing.cpp
-  src/hole_filling.cpp
-  src/lattice.cpp
-  src/mesh.cpp
-  src/overlay.cpp
-  src/ply.cpp
-  src/rest_init.cpp
-  src/rest_model.cpp
-  src/scoring.cpp
-  src/tracker.cpp
-  src/tracker_state.cpp
-  src/triangulation.cpp
-  src/stereo_calibration.cpp
-  src/xcorner.cpp
-  src/one_view.cpp
-  src/rig.cpp
-  src/joints.cpp
-  src/subdivision.cpp
-  src/export.cpp
-  src/sequence.cpp
-)
-target_include_directories(skincap_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(skincap_core PUBLIC Eigen3::Eigen ${SKINCAP_OPENCV_LIBS})
-skincap_component(skincap_core)
+# skincap core, in rooms by subject (README.md; docs/architecture.md): one static library each.
+# Standard library, Eigen and OpenCV only; scripts/check-layering.sh checks the includes between
+# rooms as these links allow them:
+#   base <- track, capture;  base + track <- io;  base + io <- anim, sim.
+function(skincap_core_room room)
+  cmake_parse_arguments(R "" "" "SOURCES;LINKS" ${ARGN})
+  add_library(skincap_core_${room} STATIC ${R_SOURCES})
+  target_include_directories(skincap_core_${room} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+  target_link_libraries(skincap_core_${room} PUBLIC ${R_LINKS})
+  skincap_component(skincap_core_${room})
+endfunction()
+
+# base: Result, the mesh model, the stereo calibration and ground-truth types.
+skincap_core_room(base
+  SOURCES src/base/result.cpp src/base/mesh.cpp src/base/calibration.cpp
+  LINKS Eigen3::Eigen ${SKINCAP_OPENCV_LIBS})
+# track: the paper's algorithms and nothing else.
+skincap_core_room(track
+  SOURCES src/track/xcorner.cpp src/track/lattice.cpp src/track/rest_init.cpp
+          src/track/rest_model.cpp src/track/triangulation.cpp src/track/tracker.cpp
+          src/track/one_view.cpp src/track/hole_filling.cpp src/track/stereo_calibration.cpp
+  LINKS skincap_core_base)
+# capture: pairing the two cameras' frames with the trigger's edges.
+skincap_core_room(capture SOURCES src/capture/frame_pairing.cpp LINKS skincap_core_base)
+# io: the files (take, calibration, PLY, rest model, tracker state) and the YAML and file helpers
+# every writer uses.
+skincap_core_room(io
+  SOURCES src/io/file.cpp src/io/yaml.cpp src/io/csv.cpp src/io/take.cpp src/io/take_csv.cpp
+          src/io/calibration_file.cpp src/io/ply.cpp src/io/vertex_storage.cpp src/io/rest_model_file.cpp
+          src/io/tracker_state_file.cpp
+  LINKS skincap_core_base skincap_core_track)
+# anim: into animation software (rig, joints, subdivision, OBJ/PC2/BVH export, sequences).
+skincap_core_room(anim
+  SOURCES src/anim/rig.cpp src/anim/joints.cpp src/anim/subdivision.cpp src/anim/export.cpp
+          src/anim/sequence.cpp
+  LINKS skincap_core_base skincap_core_io)
+# sim: the simulated world (the suit scene, its renderer and ground truth), scoring, overlays.
+skincap_core_room(sim
+  SOURCES src/sim/scene.cpp src/sim/suit_model.cpp src/sim/raster.cpp src/sim/scoring.cpp src/sim/overlay.cpp
+  LINKS skincap_core_base skincap_core_io)

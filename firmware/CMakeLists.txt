@@ -5,7 +5,7 @@
 # The configuration parser alone: also built by the fuzz tree.
 add_library(skincap_firmware_config STATIC src/config.cpp)
 target_include_directories(skincap_firmware_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(skincap_firmware_config PUBLIC skincap_core yaml-cpp)
+target_link_libraries(skincap_firmware_config PUBLIC skincap_core_base yaml-cpp)
 skincap_component(skincap_firmware_config)
 if(SKINCAP_FUZZ)
   return()
@@ -14,7 +14,8 @@ endif()
 add_library(skincap_firmware STATIC src/pipeline.cpp src/controller.cpp src/take_name.cpp)
 # The controller: the control channel's requests (net codec, server) and the panel (hal gpiod's
 # button and LED, also on sim lines).
-target_link_libraries(skincap_firmware PUBLIC skincap_firmware_config skincap_hal skincap_hal_sim
+target_link_libraries(skincap_firmware PUBLIC skincap_firmware_config skincap_core_track
+                                              skincap_core_io skincap_hal skincap_hal_sim
                                               skincap_hal_gpiod skincap_net_udp
                                               skincap_net_control spdlog::spdlog)
 skincap_component(skincap_firmware)

@@ -22,7 +22,7 @@
 #include "skincap/firmware/controller.hpp"
 #include "skincap/firmware/pipeline.hpp"
 #include "skincap/hal/gpiod/panel.hpp"
-#include "skincap/net/control_server.hpp"
+#include "skincap/net/control/control_server.hpp"
 
 namespace {
 

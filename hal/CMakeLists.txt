@@ -1,5 +1,5 @@
 # skincap_hal: camera, trigger and clock interfaces (include/), the helpers backends share (src/),
-# and one folder per backend. Builds on skincap_core only; a backend adds its device library.
+# and one folder per backend. Builds on core (base, capture) only; a backend adds its device library.
 add_library(skincap_hal STATIC
   src/clock.cpp
   src/buffer_pool.cpp
@@ -8,7 +8,7 @@ add_library(skincap_hal STATIC
   src/paired_capture.cpp
 )
 target_include_directories(skincap_hal PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(skincap_hal PUBLIC skincap_core Threads::Threads)
+target_link_libraries(skincap_hal PUBLIC skincap_core_base skincap_core_capture Threads::Threads)
 skincap_component(skincap_hal)
 
 # Backends: one folder and one line each (README.md). Device backends go behind their option, e.g.

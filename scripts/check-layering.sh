@@ -1,20 +1,51 @@
 #!/usr/bin/env bash
-# Dependencies run one way: core <- hal, net <- firmware, tools. CMake links give each target only the
-# include paths of what it may use; this catches what links cannot: system headers that core must not
-# touch (sockets, threads, clocks, devices) and includes against the direction of the layers.
+# Dependencies run one way (docs/architecture.md). CMake links give each target what it may link;
+# all of core's rooms share one include root, so this checks what links cannot: which room's
+# headers each folder includes, and the system headers core must not touch (sockets, threads,
+# clocks, devices).
+#   scripts/check-layering.sh [TREE]     (default: this checkout; tests run it on a broken copy)
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "${1:-$(dirname "$0")/..}"
 fail=0
 check() {  # check <folder> <regex of forbidden includes> <why>
+  [ -d "$1" ] || return 0
   local hits
   hits=$(grep -rnE "^\s*#\s*include\s*[<\"]($2)" "$1" --include='*.cpp' --include='*.hpp' --include='*.h' || true)
   if [ -n "$hits" ]; then
     echo "layering: $1 must not include $3:"; echo "$hits"; fail=1
   fi
 }
-core_forbidden='thread|future|mutex|condition_variable|chrono|ctime|time\.h|sys/|netinet/|arpa/|unistd\.h|poll\.h|boost/|asio|libcamera/|gpiod|systemd/|spdlog/|CLI/|yaml-cpp/|skincap/(hal|net|firmware|tools)/'
-check core "$core_forbidden" "OS, threads, clocks, sockets, devices or upper layers"
-check hal  'skincap/(net|firmware|tools)/' "net, firmware or tools"
-check net  'skincap/(hal|firmware|tools)/|libcamera/|gpiod' "hal, firmware, tools or devices"
+rooms() {  # the core rooms other than those named: rooms "base|track" -> "capture|io|anim|sim"
+  local all="base track capture io anim sim" out=() r
+  for r in $all; do [[ "|$1|" == *"|$r|"* ]] || out+=("$r"); done
+  local IFS='|'; echo "${out[*]}"
+}
+core_room() {  # core_room <room> <rooms it may include, '|'-separated>
+  local forbidden="skincap/core/($(rooms "$1|$2"))/"
+  check "core/include/skincap/core/$1" "$forbidden" "core/$(rooms "$1|$2" | sed 's/|/, core\//g')"
+  check "core/src/$1" "$forbidden" "core/$(rooms "$1|$2" | sed 's/|/, core\//g')"
+}
+
+# core: the standard library, Eigen and OpenCV only.
+os='thread|future|mutex|condition_variable|chrono|ctime|time\.h|sys/|netinet/|arpa/|unistd\.h|poll\.h'
+libs='boost/|asio|libcamera/|gpiod|systemd/|spdlog/|CLI/|yaml-cpp/|sodium|nlohmann/'
+check core "$os|$libs|skincap/(hal|net|firmware|tools)/" "OS, threads, clocks, sockets, devices or upper layers"
+# core's rooms: track (the paper) and capture use only base; io uses base and track's types;
+# anim and sim use base and io.
+core_room base ""
+core_room track "base"
+core_room capture "base"
+core_room io "base|track"
+core_room anim "base|io"
+core_room sim "base|io"
+
+check hal 'skincap/(net|firmware|tools)/' "net, firmware or tools"
+check hal 'skincap/core/(track|anim)/' "core/track or core/anim (hal moves frames, it does not track them)"
+# net: wire is pure (core's base, no crypto, no JSON); udp and control build on it.
+check net 'skincap/(hal|firmware|tools)/|libcamera/|gpiod' "hal, firmware, tools or devices"
+check net 'skincap/core/(track|capture|io|anim|sim)/' "core beyond base (the mesh model, results)"
+check net/wire 'sodium|nlohmann/|boost/|asio|skincap/net/(udp|control)/' "crypto, JSON, Asio or the transports"
+check net/udp 'sodium|nlohmann/|skincap/net/control/' "the control channel"
+check net/control 'skincap/net/udp/' "the mesh stream's transport"
 [ "$fail" = 0 ] && echo "layering: ok"
 exit "$fail"

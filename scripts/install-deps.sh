@@ -23,7 +23,7 @@ host_pkgs=(
   libcli11-dev libyaml-cpp-dev libspdlog-dev nlohmann-json3-dev
   libsodium-dev   # HMAC-SHA-256 and random challenges of the control channel (docs/control-protocol.md)
   python3-meshio  # a real PLY reader for the tests
-  netpbm          # a real PGM reader for the take's PGM frames (pnmfile, pamtopnm: TakePgm.ReadByNetpbm in test_core_take)
+  netpbm          # a real PGM reader for the take's PGM frames (pnmfile, pamtopnm: TakePgm.ReadByNetpbm in test_core_io_take)
   python3-yaml    # scripts/demo.sh reads skincapd's summary
   blender         # the exports in a real importer (test_tools_export_blender; ~79 MB download, ~415 MB installed)
   tshark          # the wire format's Wireshark dissector test (tools/wireshark/skincap.lua)

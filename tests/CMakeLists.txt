@@ -27,6 +27,10 @@ add_subdirectory(systemd)
 if(NOT CMAKE_CROSSCOMPILING AND NOT SKINCAP_SANITIZE)
   # Build-system checks: run once, on the host tree.
   add_test(NAME layering COMMAND ${PROJECT_SOURCE_DIR}/scripts/check-layering.sh)
+  # ... and it fails on includes against the rules, on a copy of the tree.
+  add_test(NAME layering_rejects_wrong_includes
+           COMMAND ${PROJECT_SOURCE_DIR}/tests/check-layering-rejects.sh ${PROJECT_SOURCE_DIR}
+                   ${CMAKE_CURRENT_BINARY_DIR}/layering-rejects)
   foreach(dep "OpenCV;libopencv-dev" "Eigen3;libeigen3-dev" "CLI11;libcli11-dev" "yaml-cpp;libyaml-cpp-dev"
               "GTest;libgtest-dev libgmock-dev" "benchmark;libbenchmark-dev" "Boost;libboost-dev"
               "nlohmann_json;nlohmann-json3-dev")

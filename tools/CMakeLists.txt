@@ -11,7 +11,8 @@ add_executable(skincap
   skincap/cmd_stream.cpp
 )
 target_compile_definitions(skincap PRIVATE SKINCAP_VERSION="${PROJECT_VERSION}")
-target_link_libraries(skincap PRIVATE skincap_core skincap_hal skincap_hal_sim skincap_net_udp
+target_link_libraries(skincap PRIVATE skincap_core_track skincap_core_io skincap_core_anim
+                                      skincap_core_sim skincap_hal skincap_hal_sim skincap_net_udp
                                       skincap_net_control CLI11::CLI11 spdlog::spdlog
                                       nlohmann_json::nlohmann_json)
 skincap_component(skincap)

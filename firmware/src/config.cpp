@@ -9,7 +9,7 @@
 
 #include <yaml-cpp/yaml.h>
 
-#include "skincap/core/scene.hpp"
+#include "skincap/core/sim/scene.hpp"
 
 namespace skincap::firmware {
 namespace {

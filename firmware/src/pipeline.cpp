@@ -17,11 +17,11 @@
 
 #include <spdlog/spdlog.h>
 
-#include "skincap/core/rest_model.hpp"
-#include "skincap/core/scene.hpp"
-#include "skincap/core/scoring.hpp"
-#include "skincap/core/take.hpp"
-#include "skincap/core/tracker.hpp"
+#include "skincap/core/io/take.hpp"
+#include "skincap/core/sim/scene.hpp"
+#include "skincap/core/sim/scoring.hpp"
+#include "skincap/core/track/rest_model.hpp"
+#include "skincap/core/track/tracker.hpp"
 #include "skincap/firmware/bounded_queue.hpp"
 #include "skincap/firmware/take_name.hpp"
 #include "skincap/hal/clock.hpp"
@@ -32,7 +32,10 @@
 #include "skincap/hal/gpiod/gpiod_trigger.hpp"
 #include "skincap/hal/libcamera/libcamera_camera.hpp"
 #endif
-#include "skincap/net/udp_publisher.hpp"
+#include "skincap/core/io/calibration_file.hpp"
+#include "skincap/core/io/rest_model_file.hpp"
+#include "skincap/core/io/tracker_state_file.hpp"
+#include "skincap/net/udp/udp_publisher.hpp"
 
 namespace skincap::firmware {
 namespace {
@@ -48,7 +51,7 @@ constexpr const char* kTrackerFile = "tracker_state.yml";
 // the take it belongs to (pairs still queued when a take ends are not written into the next).
 struct RecordItem {
     uint64_t take_gen = 0;
-    core::FrameMeta meta;
+    core::PairMeta meta;
     cv::Mat left, right;
 };
 
@@ -408,7 +411,7 @@ void Pipeline::Impl::resume(std::unique_ptr<core::Tracker>& tracker, uint64_t& n
     const fs::path rest_file = cfg.state_dir / kRestFile;
     if (!fs::exists(rest_file))
         return;
-    auto rest = core::RestModel::load(rest_file);
+    auto rest = core::load_rest_model(rest_file);
     if (!rest) {
         spdlog::warn("{}; a new rest pose is needed", rest.error().message);
         return;
@@ -518,7 +521,7 @@ bool Pipeline::Impl::try_rest(const hal::StereoFrame& p, std::unique_ptr<core::T
         return false;
     }
     const fs::path file = cfg.state_dir / kRestFile;
-    if (auto st = r->save(file); !st)
+    if (auto st = core::save_rest_model(file, *r); !st)
         spdlog::warn("rest model not persisted: {}", st.error().message);
     // The old tracker's state describes the old rest model.
     std::error_code ec;
@@ -621,7 +624,7 @@ void Pipeline::Impl::core_loop() {
             count([](Health& x) { ++x.track_errors; });
             continue;
         }
-        net::FrameMeta meta;
+        net::FrameHealth meta;
         meta.processing_latency_ns = t1 - capture_ns;
         {
             const auto l = rig->camera(0).counters(), r = rig->camera(1).counters();

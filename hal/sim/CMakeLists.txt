@@ -10,5 +10,5 @@ add_library(skincap_hal_sim STATIC
   src/prerendered_source.cpp
 )
 target_include_directories(skincap_hal_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(skincap_hal_sim PUBLIC skincap_hal)
+target_link_libraries(skincap_hal_sim PUBLIC skincap_hal skincap_core_sim)
 skincap_component(skincap_hal_sim)

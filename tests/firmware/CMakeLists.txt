@@ -5,7 +5,7 @@ skincap_test(test_firmware_config SOURCES test_config.cpp LIBS skincap_firmware_
 skincap_test(test_controller SOURCES test_controller.cpp LIBS skincap_firmware LABELS heavy)
 # skincapd run as a program (with `skincap recv`): host trees only, like the tools' end-to-end tests.
 if(NOT CMAKE_CROSSCOMPILING)
-  skincap_test(test_skincapd SOURCES test_skincapd.cpp LIBS skincap_core skincap_net yaml-cpp
+  skincap_test(test_skincapd SOURCES test_skincapd.cpp LIBS skincap_core_io skincap_net_wire yaml-cpp
                nlohmann_json::nlohmann_json LABELS heavy)
   target_compile_definitions(test_skincapd PRIVATE SKINCAPD_BIN="$<TARGET_FILE:skincapd>"
                                                    SKINCAP_BIN="$<TARGET_FILE:skincap>")

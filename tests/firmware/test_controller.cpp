@@ -14,7 +14,7 @@
 #include <gtest/gtest.h>
 
 #include "../core/temp_dir.hpp"
-#include "skincap/core/take.hpp"
+#include "skincap/core/io/take.hpp"
 #include "skincap/hal/gpiod/lines.hpp"
 
 namespace skincap::firmware {

@@ -22,8 +22,8 @@
 #include "../core/temp_dir.hpp"
 #include "../systemd/fake_notify_socket.hpp"
 #include "../tools/run_skincap.hpp"
-#include "skincap/core/take.hpp"
-#include "skincap/net/control.hpp"
+#include "skincap/core/io/take.hpp"
+#include "skincap/net/control/control.hpp"
 
 #include <opencv2/core.hpp>
 

@@ -21,16 +21,16 @@ function(skincap_fuzz name)
            ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${name})
 endfunction()
 
-skincap_fuzz(fuzz_ply SOURCES fuzz_ply.cpp LIBS skincap_core)
-skincap_fuzz(fuzz_take SOURCES fuzz_take.cpp LIBS skincap_core RUNS 20000)
+skincap_fuzz(fuzz_ply SOURCES fuzz_ply.cpp LIBS skincap_core_io)
+skincap_fuzz(fuzz_take SOURCES fuzz_take.cpp LIBS skincap_core_io RUNS 20000)
 # Stream recordings (docs/stream-recording.md), read by `skincap recv --replay`.
-skincap_fuzz(fuzz_stream_recording SOURCES fuzz_stream_recording.cpp LIBS skincap_net)
+skincap_fuzz(fuzz_stream_recording SOURCES fuzz_stream_recording.cpp LIBS skincap_net_wire)
 # Seeds: tests/net/wire_capture_writer corpus tests/fuzz/corpus/fuzz_wire (real datagrams).
-skincap_fuzz(fuzz_wire SOURCES fuzz_wire.cpp LIBS skincap_net)
+skincap_fuzz(fuzz_wire SOURCES fuzz_wire.cpp LIBS skincap_net_wire)
 # Rig and target skeleton files (docs/rig-format.md), read by `skincap export`.
-skincap_fuzz(fuzz_rig SOURCES fuzz_rig.cpp LIBS skincap_core)
+skincap_fuzz(fuzz_rig SOURCES fuzz_rig.cpp LIBS skincap_core_anim)
 # skincapd's configuration (firmware/skincapd.yml), read at every start of the box.
 skincap_fuzz(fuzz_daemon_config SOURCES fuzz_daemon_config.cpp LIBS skincap_firmware_config)
 # Control channel frames (docs/control-protocol.md): the box's request decoder (and the
 # workstation's reply and hello decoders). Seeds are MAC'd with the fuzzer's key and challenge.
-skincap_fuzz(fuzz_control_request SOURCES fuzz_control_request.cpp LIBS skincap_net PkgConfig::SODIUM)
+skincap_fuzz(fuzz_control_request SOURCES fuzz_control_request.cpp LIBS skincap_net_control_codec PkgConfig::SODIUM)

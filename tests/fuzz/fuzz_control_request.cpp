@@ -10,7 +10,7 @@
 #include <span>
 #include <vector>
 
-#include "skincap/net/control.hpp"
+#include "skincap/net/control/control.hpp"
 
 namespace {
 

@@ -8,7 +8,7 @@
 #include <string>
 #include <string_view>
 
-#include "skincap/core/rig.hpp"
+#include "skincap/core/anim/rig.hpp"
 
 namespace {
 

@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "skincap/net/stream_recording.hpp"
+#include "skincap/net/wire/stream_recording.hpp"
 
 using namespace skincap::net;
 

@@ -13,7 +13,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 
-#include "../../core/src/take_internal.hpp"
+#include "../../core/src/io/take_internal.hpp"
 
 namespace {
 
@@ -31,7 +31,7 @@ void check_names_file(const Result<T>& r, const std::string& file) {
         check(r.error().message.find(file) != std::string::npos);
 }
 
-bool same_meta(const FrameMeta& a, const FrameMeta& b) {
+bool same_meta(const PairMeta& a, const PairMeta& b) {
     return a.index == b.index && a.trigger_seq == b.trigger_seq && a.trigger_ns == b.trigger_ns &&
            a.left_ts_ns == b.left_ts_ns && a.right_ts_ns == b.right_ts_ns &&
            a.left_seq == b.left_seq && a.right_seq == b.right_seq && a.exposure_us == b.exposure_us;
@@ -50,7 +50,7 @@ void fuzz_frames_csv(std::string_view text) {
         return;
     std::string again(detail::kFramesCsvHeader);
     again += '\n';
-    for (const FrameMeta& m : *rows)
+    for (const PairMeta& m : *rows)
         again += detail::format_frames_csv_row(m);
     auto back = detail::parse_frames_csv(again, file);
     check(back.ok() && back->size() == rows->size());

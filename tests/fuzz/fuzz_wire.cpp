@@ -8,8 +8,8 @@
 #include <span>
 #include <vector>
 
-#include "skincap/net/crc32c.hpp"
-#include "skincap/net/wire.hpp"
+#include "skincap/net/wire/crc32c.hpp"
+#include "skincap/net/wire/wire.hpp"
 
 namespace {
 

@@ -5,7 +5,7 @@
 #include <random>
 #include <vector>
 
-#include "skincap/core/take.hpp"
+#include "skincap/core/io/take.hpp"
 #include "skincap/hal/paired_capture.hpp"
 #include "skincap/hal/replay/replay.hpp"
 #include "skincap/hal/sim/sim_clock.hpp"
@@ -30,8 +30,8 @@ core::StereoCalibration small_calibration() {
     return c;
 }
 
-core::FrameMeta meta_of(int i) {
-    core::FrameMeta m;
+core::PairMeta meta_of(int i) {
+    core::PairMeta m;
     m.index = uint64_t(i);
     m.trigger_seq = 40 + uint64_t(i);
     m.trigger_ns = kT0 + i * 16'666'667 + (i % 2) * 300'000;  // recorded jitter

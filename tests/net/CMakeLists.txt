@@ -1,11 +1,11 @@
 # Tests of net/.
 # Simulated 800-vertex sequences (the scene's ground truth per frame): minutes under qemu, hence heavy.
-skincap_test(test_net_wire SOURCES test_wire.cpp LIBS skincap_net LABELS heavy)
+skincap_test(test_net_wire SOURCES test_wire.cpp LIBS skincap_net_wire skincap_core_sim LABELS heavy)
 
 # The Wireshark dissector (tools/wireshark/skincap.lua) read by tshark from a capture of real
 # encoded datagrams; skipped (exit 77) where tshark is missing.
 add_executable(wire_capture_writer wire_capture_writer.cpp)
-target_link_libraries(wire_capture_writer PRIVATE skincap_net)
+target_link_libraries(wire_capture_writer PRIVATE skincap_net_wire skincap_core_sim)
 skincap_component(wire_capture_writer)
 # A cross build runs the writer through its emulator (the script runs tshark, a host program).
 string(REPLACE ";" " " writer_emulator "${CMAKE_CROSSCOMPILING_EMULATOR}")
@@ -21,6 +21,6 @@ skincap_test(test_net_udp SOURCES test_udp.cpp LIBS skincap_net_udp)
 
 # The control channel (docs/control-protocol.md): the codec and the key file; then server and
 # client over real TCP on 127.0.0.1 (raw sockets and fake boxes for what each end must refuse).
-skincap_test(test_net_control SOURCES test_control.cpp LIBS skincap_net PkgConfig::SODIUM)
+skincap_test(test_net_control SOURCES test_control.cpp LIBS skincap_net_control_codec PkgConfig::SODIUM)
 skincap_test(test_net_control_server SOURCES test_control_server.cpp
              LIBS skincap_net_control Threads::Threads)

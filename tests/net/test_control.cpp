@@ -13,7 +13,7 @@
 
 #include <sodium.h>
 
-#include "skincap/net/control.hpp"
+#include "skincap/net/control/control.hpp"
 
 namespace {
 

@@ -17,8 +17,8 @@
 #include <thread>
 #include <vector>
 
-#include "skincap/net/control_client.hpp"
-#include "skincap/net/control_server.hpp"
+#include "skincap/net/control/control_client.hpp"
+#include "skincap/net/control/control_server.hpp"
 
 namespace {
 

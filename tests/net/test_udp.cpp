@@ -31,12 +31,12 @@
 #include <boost/asio/ip/udp.hpp>
 
 #include "../core/temp_dir.hpp"
-#include "skincap/net/clock_offset.hpp"
-#include "skincap/net/stream_receiver.hpp"
-#include "skincap/net/stream_recording.hpp"
-#include "skincap/net/udp_endpoint.hpp"
-#include "skincap/net/udp_publisher.hpp"
-#include "skincap/net/udp_receiver.hpp"
+#include "skincap/net/udp/clock_offset.hpp"
+#include "skincap/net/udp/stream_receiver.hpp"
+#include "skincap/net/udp/udp_endpoint.hpp"
+#include "skincap/net/udp/udp_publisher.hpp"
+#include "skincap/net/udp/udp_receiver.hpp"
+#include "skincap/net/wire/stream_recording.hpp"
 
 namespace {
 

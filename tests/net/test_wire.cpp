@@ -10,8 +10,8 @@
 #include <random>
 #include <vector>
 
-#include "skincap/net/crc32c.hpp"
-#include "skincap/net/wire.hpp"
+#include "skincap/net/wire/crc32c.hpp"
+#include "skincap/net/wire/wire.hpp"
 #include "wire_sequence.hpp"
 
 namespace skincap::net {
@@ -22,8 +22,8 @@ using Datagram = std::vector<uint8_t>;
 
 constexpr uint32_t kStream = 0x5EC0DE01;
 
-FrameMeta meta_for(uint64_t f) {
-    FrameMeta m;
+FrameHealth meta_for(uint64_t f) {
+    FrameHealth m;
     m.processing_latency_ns = 4'000'000 + int64_t(f % 7) * 1000;
     m.dropped_frames = uint32_t(f / 100);
     m.unpaired_frames = 2;

@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "skincap/net/wire.hpp"
+#include "skincap/net/wire/wire.hpp"
 #include "wire_sequence.hpp"
 
 using namespace skincap;
@@ -38,7 +38,7 @@ std::vector<std::vector<uint8_t>> datagrams(std::vector<std::string>& expected) 
     if (!enc.ok())
         return {};
     for (const auto& f : seq.frames) {
-        net::FrameMeta m;
+        net::FrameHealth m;
         m.processing_latency_ns = 4'200'000;
         m.late_triggers = 1;
         auto d = enc->encode(f, m);

@@ -8,8 +8,8 @@
 #include <random>
 #include <vector>
 
-#include "skincap/core/mesh.hpp"
-#include "skincap/core/scene.hpp"
+#include "skincap/core/base/mesh.hpp"
+#include "skincap/core/sim/scene.hpp"
 
 namespace skincap::net::testing {
 

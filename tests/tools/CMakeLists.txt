@@ -1,14 +1,14 @@
 # Tests of tools/.
 # Runs the built `skincap calibrate` on the sample pairs and reads calib.yml back.
-skincap_test(test_tools_calibrate SOURCES test_calibrate.cpp LIBS skincap_core LABELS heavy)
+skincap_test(test_tools_calibrate SOURCES test_calibrate.cpp LIBS skincap_core_io skincap_core_sim LABELS heavy)
 target_compile_definitions(test_tools_calibrate PRIVATE SKINCAP_BIN="$<TARGET_FILE:skincap>")
 add_dependencies(test_tools_calibrate skincap)
 # Runs the built `skincap sim` (renders full-size frames) and reads the take back.
-skincap_test(test_tools_sim SOURCES test_sim.cpp LIBS skincap_core LABELS heavy)
+skincap_test(test_tools_sim SOURCES test_sim.cpp LIBS skincap_core_io skincap_core_sim LABELS heavy)
 target_compile_definitions(test_tools_sim PRIVATE SKINCAP_BIN="$<TARGET_FILE:skincap>")
 add_dependencies(test_tools_sim skincap)
 # Runs `skincap sim`, `reconstruct` and `score` end to end on a small simulated take.
-skincap_test(test_tools_reconstruct SOURCES test_reconstruct.cpp LIBS skincap_core LABELS heavy)
+skincap_test(test_tools_reconstruct SOURCES test_reconstruct.cpp LIBS skincap_core_io skincap_core_sim LABELS heavy)
 target_compile_definitions(test_tools_reconstruct PRIVATE SKINCAP_BIN="$<TARGET_FILE:skincap>")
 add_dependencies(test_tools_reconstruct skincap)
 # Runs `skincap stream` and `skincap recv` concurrently over 127.0.0.1 and compares the PLY frames.
@@ -16,19 +16,19 @@ add_dependencies(test_tools_reconstruct skincap)
 # trees only.
 if(NOT CMAKE_CROSSCOMPILING)
   skincap_test(test_tools_recv_stream SOURCES test_recv_stream.cpp
-               LIBS skincap_core nlohmann_json::nlohmann_json Threads::Threads)
+               LIBS skincap_core_io nlohmann_json::nlohmann_json Threads::Threads)
   target_compile_definitions(test_tools_recv_stream PRIVATE SKINCAP_BIN="$<TARGET_FILE:skincap>")
   add_dependencies(test_tools_recv_stream skincap)
 endif()
 # Runs `skincap sim`, `reconstruct` and `export`, and reads the OBJ with meshio (python3-meshio).
-skincap_test(test_tools_export SOURCES test_export.cpp LIBS skincap_core LABELS heavy)
+skincap_test(test_tools_export SOURCES test_export.cpp LIBS skincap_core_io skincap_core_sim LABELS heavy)
 target_compile_definitions(test_tools_export PRIVATE SKINCAP_BIN="$<TARGET_FILE:skincap>")
 add_dependencies(test_tools_export skincap)
 # The exported files in a real importer: Blender, headless. Registered only where Blender is
 # installed (scripts/install-deps.sh installs it on the host) and the tree runs natively.
 find_program(SKINCAP_BLENDER blender)
 if(SKINCAP_BLENDER AND NOT CMAKE_CROSSCOMPILING)
-  skincap_test(test_tools_export_blender SOURCES test_export_blender.cpp LIBS skincap_core
+  skincap_test(test_tools_export_blender SOURCES test_export_blender.cpp LIBS skincap_core_io skincap_core_anim
                LABELS heavy)
   target_compile_definitions(test_tools_export_blender PRIVATE SKINCAP_BIN="$<TARGET_FILE:skincap>"
                              SKINCAP_BLENDER="${SKINCAP_BLENDER}")

@@ -15,7 +15,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "skincap/net/control_server.hpp"
+#include "skincap/net/control/control_server.hpp"
 
 namespace {
 

@@ -15,8 +15,9 @@
 #include <vector>
 
 #include "run_skincap.hpp"
-#include "skincap/core/ply.hpp"
-#include "skincap/core/rest_model.hpp"
+#include "skincap/core/io/ply.hpp"
+#include "skincap/core/io/rest_model_file.hpp"
+#include "skincap/core/track/rest_model.hpp"
 
 namespace skincap::test {
 
@@ -77,7 +78,7 @@ inline ExportInput make_export_input(const std::string& prefix, size_t frames) {
     std::sort(best.begin(), best.end(), [](auto a, auto b) { return a.y < b.y; });
     for (size_t k = 0; k < 5; ++k)
         in.joint_uv.push_back(best[k * (best.size() - 1) / 4]);
-    auto rest = core::RestModel::load(in.recon / "rest_model.yml");
+    auto rest = core::load_rest_model(in.recon / "rest_model.yml");
     if (!rest) {
         in.error = rest.error().message;
         return in;

@@ -15,7 +15,8 @@
 #include <opencv2/imgproc.hpp>
 
 #include "run_skincap.hpp"
-#include "skincap/core/calibration.hpp"
+#include "skincap/core/base/calibration.hpp"
+#include "skincap/core/io/calibration_file.hpp"
 
 namespace {
 

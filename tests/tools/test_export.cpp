@@ -12,8 +12,8 @@
 #include <sstream>
 
 #include "export_fixture.hpp"
-#include "skincap/core/export.hpp"
-#include "skincap/core/ply.hpp"
+#include "skincap/core/anim/export.hpp"
+#include "skincap/core/io/ply.hpp"
 
 namespace {
 

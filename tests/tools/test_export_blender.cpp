@@ -13,7 +13,7 @@
 #include <opencv2/core.hpp>
 
 #include "export_fixture.hpp"
-#include "skincap/core/ply.hpp"
+#include "skincap/core/io/ply.hpp"
 
 namespace {
 

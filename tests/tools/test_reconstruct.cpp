@@ -12,8 +12,8 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "run_skincap.hpp"
-#include "skincap/core/ply.hpp"
-#include "skincap/core/take.hpp"
+#include "skincap/core/io/ply.hpp"
+#include "skincap/core/io/take.hpp"
 
 namespace {
 
@@ -102,7 +102,7 @@ TEST_F(ReconstructCommand, RestPoseWithoutFabricFails) {
     ASSERT_TRUE(w.ok());
     const cv::Mat grey(calib.image_size, CV_8UC1, cv::Scalar(120));
     for (uint64_t i = 0; i < 2; ++i) {
-        skincap::core::FrameMeta m;
+        skincap::core::PairMeta m;
         m.index = i;
         ASSERT_TRUE((*w)->write_frame(m, grey, grey).ok());
     }

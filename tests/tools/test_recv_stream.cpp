@@ -27,7 +27,7 @@
 #include <nlohmann/json.hpp>
 
 #include "run_skincap.hpp"
-#include "skincap/core/ply.hpp"
+#include "skincap/core/io/ply.hpp"
 
 namespace {
 

@@ -13,7 +13,7 @@
 #include <string>
 
 #include "run_skincap.hpp"
-#include "skincap/core/take.hpp"
+#include "skincap/core/io/take.hpp"
 
 namespace {
 

@@ -18,8 +18,9 @@
 #include <opencv2/core.hpp>
 
 #include "commands.hpp"
-#include "skincap/core/calibration.hpp"
-#include "skincap/core/stereo_calibration.hpp"
+#include "skincap/core/base/calibration.hpp"
+#include "skincap/core/io/calibration_file.hpp"
+#include "skincap/core/track/stereo_calibration.hpp"
 
 namespace skincap::tools {
 namespace {

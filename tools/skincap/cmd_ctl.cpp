@@ -19,7 +19,7 @@
 
 #include "commands.hpp"
 #include "progress.hpp"
-#include "skincap/net/control_client.hpp"
+#include "skincap/net/control/control_client.hpp"
 
 namespace skincap::tools {
 namespace {

@@ -12,9 +12,10 @@
 
 #include "commands.hpp"
 #include "progress.hpp"
-#include "skincap/core/rest_model.hpp"
-#include "skincap/core/rig.hpp"
-#include "skincap/core/sequence.hpp"
+#include "skincap/core/anim/rig.hpp"
+#include "skincap/core/anim/sequence.hpp"
+#include "skincap/core/io/rest_model_file.hpp"
+#include "skincap/core/track/rest_model.hpp"
 
 namespace skincap::tools {
 namespace {
@@ -135,7 +136,7 @@ int run(const Args& a) {
         by_pixel = by_pixel || j.by_pixel;
     if (by_pixel) {
         const fs::path rm = fs::path(a.in) / "rest_model.yml";
-        auto rest = core::RestModel::load(rm);
+        auto rest = core::load_rest_model(rm);
         if (!rest)
             throw std::runtime_error(a.rig + ": joints given by pixel need " + rm.string() + ": " +
                                      rest.error().message);

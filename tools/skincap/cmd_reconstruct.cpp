@@ -14,11 +14,12 @@
 
 #include "commands.hpp"
 #include "progress.hpp"
-#include "skincap/core/overlay.hpp"
-#include "skincap/core/ply.hpp"
-#include "skincap/core/rest_model.hpp"
-#include "skincap/core/take.hpp"
-#include "skincap/core/tracker.hpp"
+#include "skincap/core/io/ply.hpp"
+#include "skincap/core/io/rest_model_file.hpp"
+#include "skincap/core/io/take.hpp"
+#include "skincap/core/sim/overlay.hpp"
+#include "skincap/core/track/rest_model.hpp"
+#include "skincap/core/track/tracker.hpp"
 
 namespace skincap::tools {
 namespace {
@@ -85,7 +86,7 @@ int run(const Args& a) {
     core::RestModel rest;
     core::RestDiagnostics diag;
     if (!a.rest_model.empty()) {
-        auto r = core::RestModel::load(a.rest_model);
+        auto r = core::load_rest_model(a.rest_model);
         if (!r)
             throw std::runtime_error(r.error().message);
         rest = std::move(*r);
@@ -101,7 +102,7 @@ int run(const Args& a) {
                      diag.corners[0], diag.corners[1], diag.lattice[0], diag.lattice[1],
                      rest.topology->vertex_count(), rest.mu_mm, rest.sigma_mm, rest.square_mm);
     }
-    if (auto s = rest.save(out / "rest_model.yml"); !s)
+    if (auto s = core::save_rest_model(out / "rest_model.yml", rest); !s)
         throw std::runtime_error(s.error().message);
     {
         // The take's name travels with the frames: `skincap export` names its files after it.
@@ -143,7 +144,7 @@ int run(const Args& a) {
         auto fr = i == 0 ? std::move(f0) : take.read_frame(i);
         if (!fr)
             throw std::runtime_error("frame " + std::to_string(i) + ": " + fr.error().message);
-        const core::FrameMeta& meta = take.meta(i);
+        const core::PairMeta& meta = take.meta(i);
         const int64_t capture_ns =
             meta.left_ts_ns + int64_t(meta.exposure_us) * 500;  // mid-exposure
         if (auto s = (*tracker)->track(fr->left, fr->right, i, capture_ns, mesh, &clock, &stage);

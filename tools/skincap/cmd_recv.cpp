@@ -19,10 +19,11 @@
 #include <nlohmann/json.hpp>
 
 #include "commands.hpp"
-#include "skincap/core/ply.hpp"
-#include "skincap/net/stream_receiver.hpp"
-#include "skincap/net/stream_recording.hpp"
-#include "skincap/net/udp_receiver.hpp"
+#include "skincap/core/io/file.hpp"
+#include "skincap/core/io/ply.hpp"
+#include "skincap/net/udp/stream_receiver.hpp"
+#include "skincap/net/udp/udp_receiver.hpp"
+#include "skincap/net/wire/stream_recording.hpp"
 
 namespace skincap::tools {
 namespace {
@@ -200,15 +201,8 @@ nlohmann::json summary_json(const RecvArgs& a, const net::StreamReceiver& sr, Fr
 }
 
 void write_text_atomically(const fs::path& file, const std::string& text) {
-    fs::path tmp = file;
-    tmp += ".tmp";
-    {
-        std::ofstream o(tmp, std::ios::binary | std::ios::trunc);
-        o << text;
-        if (!o)
-            throw std::runtime_error(tmp.string() + ": cannot write");
-    }
-    fs::rename(tmp, file);
+    if (auto st = core::write_file_atomically(file, text); !st)
+        throw std::runtime_error(st.error().message);
 }
 
 int run(const RecvArgs& a) {

@@ -7,9 +7,9 @@
 
 #include "commands.hpp"
 #include "progress.hpp"
-#include "skincap/core/ply.hpp"
-#include "skincap/core/scoring.hpp"
-#include "skincap/core/take.hpp"
+#include "skincap/core/io/ply.hpp"
+#include "skincap/core/io/take.hpp"
+#include "skincap/core/sim/scoring.hpp"
 
 namespace skincap::tools {
 namespace {

@@ -15,8 +15,8 @@
 
 #include "commands.hpp"
 #include "progress.hpp"
-#include "skincap/core/scene.hpp"
-#include "skincap/core/take.hpp"
+#include "skincap/core/io/take.hpp"
+#include "skincap/core/sim/scene.hpp"
 #include "skincap/hal/clock.hpp"
 #include "skincap/hal/paired_capture.hpp"
 #include "skincap/hal/sim/scene_source.hpp"
@@ -161,7 +161,7 @@ int run_sim(const SimArgs& a) {
     }();
     const auto write_ready = [&] {
         while (auto p = cap.pop_pair()) {
-            core::FrameMeta m;
+            core::PairMeta m;
             m.index = (*writer)->frames_written();
             m.trigger_seq = p->trigger_seq;
             m.trigger_ns = p->trigger_ns - epoch;

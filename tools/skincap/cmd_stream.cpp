@@ -16,8 +16,8 @@
 
 #include "commands.hpp"
 #include "progress.hpp"
-#include "skincap/core/ply.hpp"
-#include "skincap/net/udp_publisher.hpp"
+#include "skincap/core/io/ply.hpp"
+#include "skincap/net/udp/udp_publisher.hpp"
 
 namespace skincap::tools {
 namespace {

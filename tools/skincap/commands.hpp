@@ -17,7 +17,6 @@ struct Command {
 };
 
 // One line per subcommand; each lives in cmd_<name>.cpp.
-// (Filled in as subcommands land.)
 Command register_calibrate(CLI::App& app);
 Command register_ctl(CLI::App& app);
 Command register_export(CLI::App& app);

@@ -41,11 +41,11 @@ std::shared_ptr<ReplaySource> ReplaySource::adopt(std::unique_ptr<core::TakeRead
 ReplaySource::ReplaySource(std::unique_ptr<core::TakeReader> reader, double fallback_rate_hz)
     : reader_(std::move(reader)), fallback_rate_hz_(fallback_rate_hz > 0 ? fallback_rate_hz : 60) {}
 
-core::FrameMeta ReplaySource::meta(size_t i) const {
+core::PairMeta ReplaySource::meta(size_t i) const {
     if (reader_->has_metadata()) {
         return reader_->meta(i);
     }
-    core::FrameMeta m;
+    core::PairMeta m;
     m.index = m.trigger_seq = m.left_seq = m.right_seq = i;
     m.trigger_ns = m.left_ts_ns = m.right_ts_ns =
         std::llround(static_cast<double>(i) * 1e9 / fallback_rate_hz_);

@@ -8,7 +8,7 @@
 #include <string>
 #include <string_view>
 
-#include "skincap/core/result.hpp"
+#include "skincap/core/base/result.hpp"
 
 namespace skincap::firmware {
 

@@ -17,7 +17,7 @@
 #include "skincap/firmware/config.hpp"
 #include "skincap/firmware/pipeline.hpp"
 #include "skincap/hal/gpiod/panel.hpp"
-#include "skincap/net/control.hpp"
+#include "skincap/net/control/control.hpp"
 
 namespace skincap::firmware {
 

@@ -17,7 +17,7 @@
 #include <memory>
 #include <string>
 
-#include "skincap/core/result.hpp"
+#include "skincap/core/base/result.hpp"
 #include "skincap/firmware/config.hpp"
 
 namespace skincap::firmware {

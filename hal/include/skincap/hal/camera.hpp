@@ -9,7 +9,7 @@
 
 #include <opencv2/core.hpp>
 
-#include "skincap/core/result.hpp"
+#include "skincap/core/base/result.hpp"
 #include "skincap/hal/frame.hpp"
 
 namespace skincap::hal {

@@ -7,7 +7,7 @@
 #include <mutex>
 #include <vector>
 
-#include "skincap/core/result.hpp"
+#include "skincap/core/base/result.hpp"
 #include "skincap/hal/frame.hpp"
 
 namespace skincap::hal {

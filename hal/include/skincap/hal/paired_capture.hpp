@@ -6,7 +6,7 @@
 #include <memory>
 #include <optional>
 
-#include "skincap/core/frame_pairing.hpp"
+#include "skincap/core/capture/frame_pairing.hpp"
 #include "skincap/hal/frame.hpp"
 #include "skincap/hal/stereo_rig.hpp"
 #include "skincap/hal/trigger.hpp"

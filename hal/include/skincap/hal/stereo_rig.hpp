@@ -3,7 +3,7 @@
 
 #include <memory>
 
-#include "skincap/core/result.hpp"
+#include "skincap/core/base/result.hpp"
 #include "skincap/hal/camera.hpp"
 
 namespace skincap::hal {

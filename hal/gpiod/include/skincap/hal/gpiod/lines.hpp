@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-#include "skincap/core/result.hpp"
+#include "skincap/core/base/result.hpp"
 
 namespace skincap::hal::gpiod {
 

@@ -16,7 +16,7 @@
 #include <string>
 #include <thread>
 
-#include "skincap/core/result.hpp"
+#include "skincap/core/base/result.hpp"
 #include "skincap/hal/gpiod/lines.hpp"
 
 namespace skincap::hal::gpiod {

@@ -12,7 +12,7 @@
 #include <string>
 #include <vector>
 
-#include "skincap/core/result.hpp"
+#include "skincap/core/base/result.hpp"
 #include "skincap/hal/camera.hpp"
 
 namespace skincap::hal::libcamera {

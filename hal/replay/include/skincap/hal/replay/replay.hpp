@@ -15,7 +15,7 @@
 #include <mutex>
 #include <string>
 
-#include "skincap/core/take.hpp"
+#include "skincap/core/io/take.hpp"
 #include "skincap/hal/buffer_pool.hpp"
 #include "skincap/hal/camera.hpp"
 #include "skincap/hal/clock.hpp"
@@ -36,7 +36,7 @@ class ReplaySource {
     size_t frame_count() const { return reader_->frame_count(); }
     cv::Size image_size() const { return reader_->calibration().image_size; }
     // Recorded (or synthesised) metadata of frame i.
-    core::FrameMeta meta(size_t i) const;
+    core::PairMeta meta(size_t i) const;
     // The recording's time origin: the earliest timestamp of frame 0 [ns].
     int64_t origin_ns() const;
     // Copies view 0/1 of frame i into out (already of image_size: no allocation).

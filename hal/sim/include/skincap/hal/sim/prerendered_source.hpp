@@ -11,8 +11,8 @@
 
 #include <opencv2/core.hpp>
 
-#include "skincap/core/ground_truth.hpp"
-#include "skincap/core/scene.hpp"
+#include "skincap/core/base/ground_truth.hpp"
+#include "skincap/core/sim/scene.hpp"
 #include "skincap/hal/sim/scene_source.hpp"
 
 namespace skincap::hal::sim {

@@ -5,7 +5,7 @@
 
 #include <opencv2/core.hpp>
 
-#include "skincap/core/scene.hpp"
+#include "skincap/core/sim/scene.hpp"
 
 namespace skincap::hal::sim {
 

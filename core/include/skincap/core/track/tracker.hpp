@@ -1,0 +1,119 @@
+// Per-frame tracking and reconstruction (paper sections 5.2, 6, 6.2): every lattice corner is
+// predicted from its previous 3D motion, found again on its X-corner in both views (so tracking
+// never drifts), triangulated, and checked by the validity criterion. Corners that fail are
+// estimated from the one view that still sees them (6.3, state 1) or interpolated from the lattice
+// (6.4, state 2); the estimates guide the search where they reappear (6.5). Corners that come into
+// view later join the lattice with their grid coordinates once they pass the edge statistics.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "skincap/core/base/calibration.hpp"
+#include "skincap/core/base/mesh.hpp"
+#include "skincap/core/base/result.hpp"
+#include "skincap/core/track/hole_filling.hpp"
+#include "skincap/core/track/one_view.hpp"
+#include "skincap/core/track/rest_model.hpp"
+#include "skincap/core/track/xcorner.hpp"
+
+namespace skincap::core {
+
+// Time source for the per-stage times of the report. core has no clock: the caller lends one.
+class StageClock {
+  public:
+    virtual ~StageClock() = default;
+    virtual int64_t now_ns() = 0;
+};
+
+struct TrackerParams {
+    XCornerParams xcorner;
+    int min_search_radius_px = 3;  // X-corner search window around the prediction [px] ...
+    int max_search_radius_px = 8;  // ... grown with the predicted image motion, capped
+    double validity_c = 2.5;       // paper (1): mu - c sigma <= d_ij <= mu + c sigma
+    // The paper's sigma comes from a real suit's uneven stretch at rest (2.5 mm of 25 mm). A suit
+    // that is evenly stretched at rest gives a sigma of measurement noise only, which would flag
+    // every bulge: sigma is floored at this fraction of mu (the fabric's elasticity).
+    double elasticity = 0.12;
+    // Frame-to-frame change of an edge, beyond which the edge fails too [mm]. Catches a gross error
+    // (a tracker on the wrong corner, a false match) long before the global band does.
+    double max_edge_change_mm = 3.0;
+    double max_epipolar_px = 2.0;  // a pair of fixes farther from epipolar geometry is rejected
+    bool extend_lattice = true;    // join corners that come into view
+    // Occlusions (paper 6.3, 6.4): corners that fail the criterion are estimated from one view
+    // (state 1) or interpolated (state 2) instead of being reported lost.
+    bool estimate_occluded = true;
+    OneViewParams one_view;
+    // Weight of the one-view bending terms (OneViewBend) against the edge lengths; 0 solves the
+    // paper's edge-only problem.
+    double one_view_bend_weight = 0.3;
+    FillMethod fill_method = FillMethod::tti;
+    // Tests only: called with each view's fixes (one per vertex, after the X-corner search) before
+    // triangulation, to inject false matches and trackers latched onto an occluder and count how
+    // many the validity criterion flags. Empty on the box.
+    std::function<void(uint64_t frame_index, int view, std::vector<XCornerFix>& fixes)>
+        fault_injection;
+};
+
+enum class TrackStage { refine = 0, triangulate = 1, validate = 2, occlusion = 3, extend = 4 };
+constexpr int kTrackStages = 5;
+const char* track_stage_name(TrackStage s);
+
+// What a restarted tracker needs to go on where the last one stopped: the lattice as it had grown
+// (corners that joined after the rest pose keep their grid coordinates, so their identity), and
+// each corner's last position, image points and X-corner kind. Velocities and the images of the
+// last frame are not kept: a resumed tracker predicts no motion for its first frame.
+struct TrackerSnapshot {
+    uint64_t frames = 0;               // frames the tracker had tracked
+    std::vector<cv::Point2i> grid_uv;  // every vertex: the rest model's first, in its order
+    std::vector<cv::Point3f> pos_mm;   // last position [mm, left camera]
+    std::vector<uint8_t> state;        // last VertexState
+    std::array<std::vector<cv::Point2f>, 2> px;   // last image point per view [px]
+    std::array<std::vector<uint8_t>, 2> found;    // found on its X-corner in the last frame
+    std::array<std::vector<int8_t>, 2> polarity;  // at rest (+1/-1, 0 unknown)
+    std::array<std::vector<uint16_t>, 2> bright;  // last bright-sector bisector, 0xFFFF unknown
+
+    size_t vertex_count() const { return grid_uv.size(); }
+};
+
+class Tracker {
+  public:
+    static Result<std::unique_ptr<Tracker>> create(const RestModel& rest,
+                                                   const StereoCalibration& calib,
+                                                   const TrackerParams& params);
+    ~Tracker();
+    Tracker(const Tracker&) = delete;
+    Tracker& operator=(const Tracker&) = delete;
+
+    // Tracks one stereo pair (CV_8UC1, the calibration's size) into out. Frame 0 of a take is the
+    // rest pose itself. stage_ns (optional) receives the time of each stage.
+    Status track(const cv::Mat& left, const cv::Mat& right, uint64_t frame_index,
+                 int64_t capture_ns, MeshFrame& out, StageClock* clock = nullptr,
+                 std::array<int64_t, kTrackStages>* stage_ns = nullptr);
+
+    // The current topology (grows as corners join) and each view's corner positions [px] after the
+    // last frame, with whether the corner was found on its X-corner in that view.
+    std::shared_ptr<const MeshTopology> topology() const;
+    const std::vector<cv::Point2f>& image_points(int view) const;
+    const std::vector<uint8_t>& found(int view) const;
+    // The state a restart resumes from (see TrackerSnapshot); restore() takes it into a tracker
+    // created from the same rest model (its vertices must be the snapshot's first), which then
+    // tracks its next frame from those positions. invalid_argument when it does not fit.
+    TrackerSnapshot snapshot() const;
+    Status restore(const TrackerSnapshot& s);
+    double mu_mm() const;
+    double sigma_mm() const;  // the floored sigma the criterion uses
+
+  private:
+    struct Impl;
+    explicit Tracker(std::unique_ptr<Impl> impl);
+    std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace skincap::core

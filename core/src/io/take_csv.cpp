@@ -1,0 +1,132 @@
+// The take's two CSV schemas, frames.csv and gt/NNNNNN.csv (docs/take-format.md), on csv.hpp.
+#include <charconv>
+#include <cstdint>
+#include <limits>
+
+#include "csv.hpp"
+#include "take_internal.hpp"
+
+namespace skincap::core::detail {
+
+namespace {
+
+template <class T, class V>
+Status assign(T& dst, Result<V> field) {
+    if (!field)
+        return field.error();
+    dst = static_cast<T>(*field);
+    return {};
+}
+
+void append_double(std::string& out, double v) {
+    // Shortest text that reads back to the same double (std::from_chars in the reader).
+    char buf[32];
+    const auto res = std::to_chars(buf, buf + sizeof buf, v);
+    out.append(buf, res.ptr);
+}
+
+}  // namespace
+
+Result<std::vector<PairMeta>> parse_frames_csv(std::string_view text, const std::string& file) {
+    CsvReader csv(text, file, kFramesCsvHeader);
+    if (Status s = csv.read_header(); !s)
+        return s.error();
+    std::vector<PairMeta> rows;
+    while (true) {
+        Result<bool> more = csv.next_row();
+        if (!more)
+            return more.error();
+        if (!*more)
+            break;
+        PairMeta m;
+        const Status fields[] = {
+            assign(m.index, csv.unsigned_field(0)),
+            assign(m.trigger_seq, csv.unsigned_field(1)),
+            assign(m.trigger_ns, csv.signed_field(2)),
+            assign(m.left_ts_ns, csv.signed_field(3)),
+            assign(m.right_ts_ns, csv.signed_field(4)),
+            assign(m.left_seq, csv.unsigned_field(5)),
+            assign(m.right_seq, csv.unsigned_field(6)),
+            assign(m.exposure_us, csv.unsigned_field(7, std::numeric_limits<uint32_t>::max())),
+        };
+        for (const Status& s : fields) {
+            if (!s)
+                return s.error();  // the leftmost bad field
+        }
+        if (m.index != csv.row()) {
+            return csv.field_error(0, std::to_string(m.index) +
+                                          " does not match the row order (row k is frame k), "
+                                          "expected " +
+                                          std::to_string(csv.row()));
+        }
+        rows.push_back(m);
+    }
+    return rows;
+}
+
+std::string format_frames_csv_row(const PairMeta& m) {
+    std::string out;
+    for (const std::string& f :
+         {std::to_string(m.index), std::to_string(m.trigger_seq), std::to_string(m.trigger_ns),
+          std::to_string(m.left_ts_ns), std::to_string(m.right_ts_ns), std::to_string(m.left_seq),
+          std::to_string(m.right_seq), std::to_string(m.exposure_us)}) {
+        if (!out.empty())
+            out += ',';
+        out += f;
+    }
+    out += '\n';
+    return out;
+}
+
+Result<std::vector<GroundTruthCorner>> parse_ground_truth_csv(std::string_view text,
+                                                              const std::string& file) {
+    CsvReader csv(text, file, kGroundTruthCsvHeader);
+    if (Status s = csv.read_header(); !s)
+        return s.error();
+    constexpr int64_t kIntMin = std::numeric_limits<int>::min();
+    constexpr int64_t kIntMax = std::numeric_limits<int>::max();
+    std::vector<GroundTruthCorner> corners;
+    while (true) {
+        Result<bool> more = csv.next_row();
+        if (!more)
+            return more.error();
+        if (!*more)
+            break;
+        GroundTruthCorner c;
+        const Status fields[] = {
+            assign(c.u, csv.signed_field(0, kIntMin, kIntMax)),
+            assign(c.v, csv.signed_field(1, kIntMin, kIntMax)),
+            assign(c.pos_mm.x, csv.real_field(2)),
+            assign(c.pos_mm.y, csv.real_field(3)),
+            assign(c.pos_mm.z, csv.real_field(4)),
+            assign(c.vis_left, csv.flag_field(5)),
+            assign(c.vis_right, csv.flag_field(6)),
+        };
+        for (const Status& s : fields) {
+            if (!s)
+                return s.error();
+        }
+        corners.push_back(c);
+    }
+    return corners;
+}
+
+std::string format_ground_truth_csv(const std::vector<GroundTruthCorner>& corners) {
+    std::string out(kGroundTruthCsvHeader);
+    out += '\n';
+    out.reserve(out.size() + corners.size() * 64);
+    for (const GroundTruthCorner& c : corners) {
+        out += std::to_string(c.u);
+        out += ',';
+        out += std::to_string(c.v);
+        for (double p : {c.pos_mm.x, c.pos_mm.y, c.pos_mm.z}) {
+            out += ',';
+            append_double(out, p);
+        }
+        out += c.vis_left ? ",1" : ",0";
+        out += c.vis_right ? ",1\n" : ",0\n";
+    }
+    return out;
+}
+
+}  // namespace skincap::core::detail

@@ -1,0 +1,160 @@
+#include "skincap/core/sim/scoring.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <unordered_map>
+
+namespace skincap::core {
+namespace {
+
+int64_t key(cv::Point2i p) {
+    return (int64_t(p.x) << 32) ^ uint32_t(p.y);
+}
+
+cv::Point2i apply(int t, cv::Point2i p) {
+    if (t >= 4)
+        p = {p.x, -p.y};
+    for (int k = 0; k < (t & 3); ++k)
+        p = {-p.y, p.x};
+    return p;
+}
+
+std::unordered_map<int64_t, size_t> index_of(const std::vector<GroundTruthCorner>& gt) {
+    std::unordered_map<int64_t, size_t> m;
+    for (size_t i = 0; i < gt.size(); ++i)
+        m[key({gt[i].u, gt[i].v})] = i;
+    return m;
+}
+
+double d3(const cv::Point3f& a, const cv::Point3d& b) {
+    return cv::norm(cv::Point3d(a) - b);
+}
+
+}  // namespace
+
+cv::Point2i Scorer::to_truth(cv::Point2i uv) const {
+    return apply(transform_, uv) + offset_;
+}
+
+Status Scorer::begin(const MeshFrame& f0, const std::vector<GroundTruthCorner>& gt0) {
+    if (!f0.topology || gt0.empty())
+        return make_error(Errc::invalid_argument, "scorer: empty frame 0 or truth");
+    // Nearest truth corner of every state-0 vertex at frame 0, then a vote for the relabelling.
+    std::map<std::tuple<int, int, int>, int> votes;
+    for (size_t i = 0; i < f0.pos_mm.size(); ++i) {
+        if (f0.state[i] != VertexState::triangulated)
+            continue;
+        double best = 1e30;
+        size_t bj = 0;
+        for (size_t j = 0; j < gt0.size(); ++j) {
+            const double d = d3(f0.pos_mm[i], gt0[j].pos_mm);
+            if (d < best)
+                best = d, bj = j;
+        }
+        for (int t = 0; t < 8; ++t) {
+            const cv::Point2i off =
+                cv::Point2i(gt0[bj].u, gt0[bj].v) - apply(t, f0.topology->grid_uv[i]);
+            ++votes[{t, off.x, off.y}];
+        }
+    }
+    if (votes.empty())
+        return make_error(Errc::invalid_argument, "scorer: frame 0 has no state-0 vertex");
+    int best_votes = 0;
+    for (const auto& [k, n] : votes) {
+        if (n > best_votes) {
+            best_votes = n;
+            transform_ = std::get<0>(k);
+            offset_ = {std::get<1>(k), std::get<2>(k)};
+        }
+    }
+    s_ = ScoreSummary{};
+    s_.grid_transform = transform_;
+    sum2_.fill(0);
+    sum_.fill(0);
+    had_identity_error_.clear();
+    episodes_.clear();
+    add(f0, gt0);
+    return {};
+}
+
+void Scorer::add(const MeshFrame& f, const std::vector<GroundTruthCorner>& gt) {
+    ++s_.frames;
+    const auto idx = index_of(gt);
+    const MeshTopology& T = *f.topology;
+    had_identity_error_.resize(T.vertex_count(), 0);
+    std::unordered_map<int64_t, size_t> vertex_of_truth;
+    s_.unmapped_vertices = 0;
+    for (size_t i = 0; i < T.vertex_count(); ++i) {
+        const cv::Point2i tuv = to_truth(T.grid_uv[i]);
+        auto it = idx.find(key(tuv));
+        if (it == idx.end()) {
+            ++s_.unmapped_vertices;
+            continue;
+        }
+        vertex_of_truth[key(tuv)] = i;
+        const size_t si = size_t(f.state[i]);
+        const double e = d3(f.pos_mm[i], gt[it->second].pos_mm);
+        StateScore& st = s_.state[si];
+        ++st.count;
+        sum2_[si] += e * e;
+        sum_[si] += e;
+        st.max_mm = std::max(st.max_mm, e);
+        st.rmse_mm = std::sqrt(sum2_[si] / double(st.count));
+        st.mean_mm = sum_[si] / double(st.count);
+        if (f.state[i] == VertexState::triangulated) {
+            // Identity: is another truth corner nearer than the one this vertex stands for? The
+            // four grid neighbours are the only candidates a tracker can drift to.
+            const double mine = e;
+            for (cv::Point2i d : {cv::Point2i{1, 0}, {-1, 0}, {0, 1}, {0, -1}}) {
+                auto jt = idx.find(key(tuv + d));
+                if (jt != idx.end() && d3(f.pos_mm[i], gt[jt->second].pos_mm) < mine) {
+                    ++s_.identity_errors;
+                    if (!had_identity_error_[i])
+                        had_identity_error_[i] = 1, ++s_.identity_vertices;
+                    break;
+                }
+            }
+        }
+    }
+    const uint64_t frame = s_.frames - 1;
+    for (const auto& g : gt) {
+        auto it = vertex_of_truth.find(key({g.u, g.v}));
+        if (it == vertex_of_truth.end())
+            continue;  // not known to the model
+        const bool both = g.vis_left && g.vis_right;
+        const bool state0 = f.state[it->second] == VertexState::triangulated;
+        Episode& ep = episodes_[key({g.u, g.v})];
+        if (!both) {
+            if (ep.waiting)
+                ++s_.reacq_abandoned, ep.waiting = false;
+            if (ep.seen_before && !ep.hidden)
+                ep.hidden_from = frame;
+            ep.hidden = ep.seen_before;
+            continue;
+        }
+        if (ep.hidden) {
+            ep.hidden = false;
+            ep.waiting = true;
+            ep.since = frame;
+            ep.hidden_for = frame - ep.hidden_from;
+        }
+        ep.seen_before = true;
+        if (ep.waiting && state0) {
+            const uint64_t d = frame - ep.since;
+            ++s_.reacquired;
+            s_.reacq_delay_sum += d;
+            s_.reacq_delay_max = std::max(s_.reacq_delay_max, d);
+            s_.reacq_longest_hidden = std::max(s_.reacq_longest_hidden, ep.hidden_for);
+            ep.waiting = false;
+        }
+        ++s_.visible_known;
+        if (state0)
+            ++s_.visible_known_state0;
+    }
+    s_.reacq_pending = 0;
+    for (const auto& [k, ep] : episodes_)
+        s_.reacq_pending += ep.waiting;
+}
+
+}  // namespace skincap::core

@@ -1,0 +1,1077 @@
+#include "skincap/core/track/tracker.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <string>
+#include <unordered_map>
+#include <unordered_set>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
+
+#include "skincap/core/track/hole_filling.hpp"
+#include "skincap/core/track/one_view.hpp"
+#include "skincap/core/track/triangulation.hpp"
+
+namespace skincap::core {
+namespace {
+
+const cv::Point2i kStep[4] = {{1, 0}, {0, 1}, {-1, 0}, {0, -1}};  // MeshTopology's neighbour order
+
+int64_t uv_key(cv::Point2i p) {
+    return (int64_t(p.x) << 32) ^ uint32_t(p.y);
+}
+
+double dist(const cv::Point3d& a, const cv::Point3d& b) {
+    return cv::norm(a - b);
+}
+
+constexpr uint16_t kNoAngle = 0xFFFF;
+
+// The same kind of X-corner: bright-sector bisectors (half-turn binary angles) within 45 degrees.
+// An edge neighbour's is 90 degrees off. Polarity (the bisector's quadrant) would flip when the
+// fabric turns in the image past 45 degrees (an elbow flexing): the angle is followed instead.
+bool same_kind(uint16_t a, uint16_t b) {
+    int d = std::abs(int(a) - int(b)) % 32768;
+    d = std::min(d, 32768 - d);
+    return d < 8192;
+}
+
+}  // namespace
+
+const char* track_stage_name(TrackStage s) {
+    switch (s) {
+        case TrackStage::refine:
+            return "refine";
+        case TrackStage::triangulate:
+            return "triangulate";
+        case TrackStage::validate:
+            return "validate";
+        case TrackStage::occlusion:
+            return "occlusion";
+        case TrackStage::extend:
+            return "extend";
+    }
+    return "?";
+}
+
+struct Tracker::Impl {
+    StereoCalibration calib;
+    TrackerParams prm;
+    NormalizedView nv[2];
+    cv::Matx33d E;
+    double f_right = 1;
+    cv::Vec3d rvec[2], tvec[2];
+    double mu = 0, sigma = 0;  // sigma floored by elasticity
+    uint64_t frames = 0;
+
+    std::shared_ptr<const MeshTopology> topo;
+    std::unordered_set<int64_t> known;             // uv keys of the topology
+    std::unordered_map<int64_t, size_t> index_of;  // uv key -> vertex
+    // Per vertex.
+    std::vector<cv::Point3d> X1, X2;
+    std::vector<uint8_t> has1, has2;
+    std::array<std::vector<int8_t>, 2> pol;       // at rest (+1/-1, 0 unknown)
+    std::array<std::vector<uint16_t>, 2> bright;  // last bright-sector bisector, kNoAngle unknown
+
+    // A fix is this vertex's corner if it is of the kind last seen there (or, before any was seen,
+    // of the rest pose's polarity).
+    bool kind_ok(int v, size_t i, const XCornerFix& f) const {
+        if (!f.found)
+            return false;
+        const uint16_t b = bright[size_t(v)][i];
+        if (b != kNoAngle)
+            return same_kind(f.corner.bright_angle, b);
+        return pol[size_t(v)][i] == 0 || f.corner.polarity == pol[size_t(v)][i];
+    }
+    std::array<std::vector<cv::Point2f>, 2> px;      // after the last frame [px]
+    std::array<std::vector<cv::Point2f>, 2> px_old;  // the frame before
+    std::array<std::vector<uint8_t>, 2> found;       // found on its X-corner in the last frame
+    std::array<std::vector<uint8_t>, 2> found_old;   // and in the frame before
+    // Per view and vertex, its image offset from each 4-neighbour when both were last found: where
+    // a corner is lost, its neighbours say where to look for it.
+    std::array<std::vector<std::array<cv::Point2f, 4>>, 2> offset;
+    std::array<std::vector<std::array<uint8_t, 4>>, 2> has_offset;
+    std::vector<std::array<cv::Point3f, 4>> offset3;  // X_i - X_j per neighbour, last both valid
+    std::vector<std::array<uint8_t, 4>> has_offset3;
+    std::vector<std::array<float, 2>> last_len;  // last accepted length of the +u and +v edges
+    std::vector<std::array<uint64_t, 2>> last_len_frame;
+    struct ExtendWait {
+        uint64_t next = 0;  // frame from which the position is searched again
+        uint8_t fails = 0;
+    };
+    std::unordered_map<int64_t, ExtendWait> ext_wait;  // lattice extension: empty positions, by uv
+    std::array<cv::Mat, 2> prev_img;  // for the optical-flow fallback, half resolution
+    cv::Mat cur_half;
+
+    // Scratch, kept between frames (no allocation once sizes settle).
+    std::vector<cv::Point3d> Xp, Xt;
+    std::vector<cv::Point2d> proj;
+    std::array<std::vector<cv::Point2f>, 2> pred;
+    std::array<std::vector<XCornerFix>, 2> fixes;
+    std::vector<cv::Point2f> retry_pred, lk_in, lk_out;
+    std::vector<size_t> retry_idx, lk_idx;
+    std::vector<uint8_t> queued;
+    std::vector<XCornerFix> retry_fix;
+    std::vector<uchar> lk_status;
+    std::vector<float> lk_err, vx, vy;
+    std::array<std::vector<cv::Point2d>, 2> norm;
+    std::vector<uint8_t> tri, valid;
+    // Occlusions (paper 6.3 to 6.5): each vertex's state in the last frame, this frame's estimate.
+    std::vector<uint8_t> prev_state, est;
+    std::vector<cv::Point3d> Xe;
+    std::vector<int> unknown_of, comp;
+    std::vector<int8_t> ov_view;
+    std::vector<size_t> cand, stack, members, guide_idx;  // scratch of the occlusion stage
+    std::vector<cv::Point3d> guide_pts;
+    std::vector<cv::Point2f> guide_at;
+    std::vector<cv::Point3f> fill_prev, fill_cur;
+    std::vector<uint8_t> fill_prev_known, fill_cur_known, filled;
+    HoleFiller filler;
+    int newton_iterations = 0;  // the most one solve took this frame
+
+    void estimate_occluded(const MeshTopology& T, size_t n);
+
+    void add_vertex(const cv::Point3d& X, const cv::Point2f p[2], const int8_t polarity[2],
+                    const uint16_t angle[2]) {
+        X1.push_back(X);
+        X2.push_back(X);
+        has1.push_back(1);
+        has2.push_back(0);
+        for (int v = 0; v < 2; ++v) {
+            pol[size_t(v)].push_back(polarity[v]);
+            bright[size_t(v)].push_back(angle[v]);
+            px[size_t(v)].push_back(p[v]);
+            px_old[size_t(v)].push_back(p[v]);
+            found[size_t(v)].push_back(1);
+            found_old[size_t(v)].push_back(0);
+            offset[size_t(v)].push_back({});
+            has_offset[size_t(v)].push_back({0, 0, 0, 0});
+        }
+        prev_state.push_back(0);
+        last_len.push_back({0.f, 0.f});
+        last_len_frame.push_back({0, 0});
+        offset3.push_back({});
+        has_offset3.push_back({0, 0, 0, 0});
+    }
+
+    double epipolar_px(const cv::Point2d& l, const cv::Point2d& r) const {
+        const cv::Vec3d line = E * cv::Vec3d(l.x, l.y, 1);
+        const double n = std::hypot(line[0], line[1]);
+        return n > 0 ? std::abs(line.dot(cv::Vec3d(r.x, r.y, 1))) / n * f_right : 1e9;
+    }
+
+    bool edge_ok(double d, float last) const {
+        if (d < mu - prm.validity_c * sigma || d > mu + prm.validity_c * sigma)
+            return false;
+        return last <= 0.f || std::abs(d - double(last)) <= prm.max_edge_change_mm;
+    }
+
+    void project(int view, const std::vector<cv::Point3d>& X, std::vector<cv::Point2f>& out) {
+        proj.clear();
+        if (!X.empty()) {
+            cv::projectPoints(X, rvec[view], tvec[view], cv::Mat(calib.intrinsics(view)),
+                              calib.distortion(view), proj);
+        }
+        out.resize(X.size());
+        for (size_t i = 0; i < X.size(); ++i)
+            out[i] = cv::Point2f(proj[i]);
+    }
+
+    void extend(const cv::Mat* img[2]);
+    void predict_view(int v, int& radius);
+    void retry_view(int v, const cv::Mat& img);
+};
+
+// Prediction per corner: its 2D constant velocity where it was found in the last two frames; the
+// view's median motion where only in the last one; else its 3D prediction projected (guidance for
+// corners that were hidden). The search window grows with the fastest motion.
+void Tracker::Impl::predict_view(int v, int& radius) {
+    const size_t n = topo->vertex_count();
+    auto& pr = pred[size_t(v)];
+    const auto& p1 = px[size_t(v)];
+    const auto& p2 = px_old[size_t(v)];
+    const auto& f1 = found[size_t(v)];
+    const auto& f2 = found_old[size_t(v)];
+    radius = prm.min_search_radius_px;
+    if (frames == 0) {
+        pr = p1;  // the rest pose's own detections
+        return;
+    }
+    vx.clear();
+    vy.clear();
+    for (size_t i = 0; i < n; ++i) {
+        if (f1[i] && f2[i])
+            vx.push_back(p1[i].x - p2[i].x), vy.push_back(p1[i].y - p2[i].y);
+    }
+    cv::Point2f global(0, 0);
+    if (vx.size() >= 3) {
+        std::nth_element(vx.begin(), vx.begin() + long(vx.size() / 2), vx.end());
+        std::nth_element(vy.begin(), vy.begin() + long(vy.size() / 2), vy.end());
+        global = {vx[vx.size() / 2], vy[vy.size() / 2]};
+    }
+    project(v, Xp, pr);  // guidance where nothing better is known
+    float speed = 0;
+    for (size_t i = 0; i < n; ++i) {
+        if (f1[i] && f2[i]) {
+            const cv::Point2f d = p1[i] - p2[i];
+            pr[i] = p1[i] + d;
+            speed = std::max(speed, std::abs(d.x) + std::abs(d.y));
+        } else if (f1[i]) {
+            pr[i] = p1[i] + global;
+        } else {
+            // Lost: where its neighbours found in the last frame say it is (a stale projection
+            // lags the surface, and the window there may hold another corner).
+            cv::Point2f sum(0, 0);
+            int cnt = 0;
+            for (int k = 0; k < 4; ++k) {
+                const int32_t j = topo->neighbours[i][size_t(k)];
+                if (j < 0 || !f1[size_t(j)] || !has_offset[size_t(v)][i][size_t(k)])
+                    continue;
+                const cv::Point2f vj = f2[size_t(j)] ? p1[size_t(j)] - p2[size_t(j)] : global;
+                sum += p1[size_t(j)] + vj + offset[size_t(v)][i][size_t(k)];
+                ++cnt;
+            }
+            if (cnt > 0)
+                pr[i] = sum * (1.f / float(cnt));
+        }
+    }
+    radius = std::clamp(int(std::ceil(float(prm.min_search_radius_px) + 0.25f * speed)),
+                        prm.min_search_radius_px, prm.max_search_radius_px);
+}
+
+// A corner not found where predicted is looked for again: where its found neighbours say it is
+// (their last offsets to it), else where pyramidal Lucas-Kanade (paper 5.2) carries it from the
+// previous image: large motions, such as the first frame of a take that starts moving.
+void Tracker::Impl::retry_view(int v, const cv::Mat& img) {
+    const size_t n = topo->vertex_count();
+    auto& fx = fixes[size_t(v)];
+    auto ok = [&](size_t i) { return kind_ok(v, i, fx[i]); };
+    // Rounds: corners found again in one round tell where to look for their neighbours in the next,
+    // so a lost patch (a forearm that swung away) is taken back from its edge inwards.
+    for (int round = 0; round < 4; ++round) {
+        retry_idx.clear();
+        retry_pred.clear();
+        for (size_t i = 0; i < n; ++i) {
+            if (ok(i))
+                continue;
+            // A local affine map grid -> image from the found corners within two squares follows
+            // the patch's rotation and stretch; one or two found neighbours give their offsets.
+            const cv::Point2i uv = topo->grid_uv[i];
+            double a[6][7] = {};  // normal equations of the affine fit, augmented
+            int cnt = 0;
+            for (int dv = -2; dv <= 2; ++dv) {
+                for (int du = -2; du <= 2; ++du) {
+                    auto it = index_of.find(uv_key(uv + cv::Point2i(du, dv)));
+                    if ((du == 0 && dv == 0) || it == index_of.end() || !ok(it->second))
+                        continue;
+                    const cv::Point2f q = fx[it->second].corner.position_px;
+                    const double row[3] = {double(du), double(dv), 1.0};
+                    for (int r = 0; r < 3; ++r)
+                        for (int c = 0; c < 3; ++c) {
+                            a[r][c] += row[r] * row[c];
+                            a[r + 3][c + 3] += row[r] * row[c];
+                        }
+                    for (int r = 0; r < 3; ++r) {
+                        a[r][6] += row[r] * q.x;
+                        a[r + 3][6] += row[r] * q.y;
+                    }
+                    ++cnt;
+                }
+            }
+            cv::Point2f guess;
+            bool have = false;
+            if (cnt >= 3) {
+                cv::Matx33d M;
+                cv::Vec3d bx, by;
+                for (int r = 0; r < 3; ++r) {
+                    for (int c = 0; c < 3; ++c)
+                        M(r, c) = a[r][c];
+                    bx[r] = a[r][6];
+                    by[r] = a[r + 3][6];
+                }
+                cv::Vec3d sx, sy;
+                // Collinear neighbours leave M singular: fall through to the offsets.
+                if (cv::determinant(M) > 1e-6 && cv::solve(M, bx, sx) && cv::solve(M, by, sy)) {
+                    guess = cv::Point2f(float(sx[2]), float(sy[2]));  // the map at (du,dv) = 0
+                    have = true;
+                }
+            }
+            if (!have) {
+                cv::Point2f sum(0, 0);
+                int nk = 0;
+                for (int k = 0; k < 4; ++k) {
+                    const int32_t j = topo->neighbours[i][size_t(k)];
+                    if (j < 0 || !has_offset[size_t(v)][i][size_t(k)] || !ok(size_t(j)))
+                        continue;
+                    sum += fx[size_t(j)].corner.position_px + offset[size_t(v)][i][size_t(k)];
+                    ++nk;
+                }
+                if (nk > 0)
+                    guess = sum * (1.f / float(nk)), have = true;
+            }
+            if (have) {
+                retry_idx.push_back(i);
+                retry_pred.push_back(guess);
+            }
+        }
+        // Last resort in the first round, for corners seen in the previous frame whose
+        // surroundings are lost too (the first frame of a take that starts moving fast):
+        // pyramidal Lucas-Kanade (paper 5.2) carries them from the previous image.
+        if (round == 0 && !prev_img[size_t(v)].empty()) {
+            lk_in.clear();
+            lk_idx.clear();
+            queued.assign(n, 0);
+            for (size_t i : retry_idx)
+                queued[i] = 1;
+            for (size_t i = 0; i < n; ++i) {
+                if (!ok(i) && !queued[i] && found[size_t(v)][i]) {
+                    lk_idx.push_back(i);
+                    lk_in.push_back(px[size_t(v)][i]);
+                }
+            }
+            if (!lk_in.empty()) {
+                // At half resolution, as the previous image is kept (21x21 there spans 42 px).
+                cv::resize(img, cur_half, prev_img[size_t(v)].size(), 0, 0, cv::INTER_AREA);
+                for (auto& p : lk_in)
+                    p *= 0.5f;
+                cv::calcOpticalFlowPyrLK(prev_img[size_t(v)], cur_half, lk_in, lk_out, lk_status,
+                                         lk_err, cv::Size(21, 21), 2);
+                for (size_t q = 0; q < lk_idx.size(); ++q) {
+                    if (!lk_status[q])
+                        continue;
+                    retry_idx.push_back(lk_idx[q]);
+                    retry_pred.push_back(lk_out[q] * 2.f);
+                }
+            }
+        }
+        if (retry_pred.empty())
+            return;
+        if (!refine_xcorners(img, retry_pred, prm.min_search_radius_px + 1, retry_fix, prm.xcorner))
+            return;
+        size_t refound = 0;
+        for (size_t q = 0; q < retry_idx.size(); ++q) {
+            const size_t i = retry_idx[q];
+            if (retry_fix[q].found) {
+                fx[i] = retry_fix[q];
+                refound += ok(i);
+            } else if (!fx[i].found) {
+                fx[i].corner.position_px = retry_pred[q];  // guidance for the next frame
+            }
+        }
+        if (refound == 0)
+            return;
+    }
+}
+
+Tracker::Tracker(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Tracker::~Tracker() = default;
+
+Result<std::unique_ptr<Tracker>> Tracker::create(const RestModel& rest,
+                                                 const StereoCalibration& calib,
+                                                 const TrackerParams& prm) {
+    if (!rest.topology || rest.topology->vertex_count() == 0)
+        return make_error(Errc::invalid_argument, "rest model has no vertices");
+    if (auto s = validate_xcorner_params(prm.xcorner); !s)
+        return s.error();
+    if (prm.min_search_radius_px < 1 || prm.max_search_radius_px < prm.min_search_radius_px)
+        return make_error(Errc::invalid_argument, "tracker: search radius range is empty");
+    if (!(prm.validity_c > 0))
+        return make_error(Errc::invalid_argument, "tracker: validity_c must be positive");
+    auto m = std::make_unique<Impl>();
+    m->calib = calib;
+    m->prm = prm;
+    for (int v = 0; v < 2; ++v) {
+        m->nv[v] = normalized_view(calib, v);
+        cv::Rodrigues(cv::Mat(calib.rotation(v)), m->rvec[v]);
+        m->tvec[v] = calib.translation_mm(v);
+    }
+    const cv::Vec3d t = calib.T_mm;
+    m->E = cv::Matx33d(0, -t[2], t[1], t[2], 0, -t[0], -t[1], t[0], 0) * calib.R;
+    m->f_right = 0.5 * (calib.M2(0, 0) + calib.M2(1, 1));
+    m->mu = rest.mu_mm;
+    m->sigma = std::max(rest.sigma_mm, prm.elasticity * rest.mu_mm);
+    m->topo = rest.topology;
+    const size_t n = rest.topology->vertex_count();
+    for (size_t i = 0; i < n; ++i) {
+        m->known.insert(uv_key(rest.topology->grid_uv[i]));
+        m->index_of[uv_key(rest.topology->grid_uv[i])] = i;
+        const cv::Point2f p[2] = {rest.rest_px[0][i], rest.rest_px[1][i]};
+        const int8_t pol[2] = {rest.polarity[0][i], rest.polarity[1][i]};
+        const uint16_t angle[2] = {kNoAngle, kNoAngle};
+        m->add_vertex(cv::Point3d(rest.rest_pos_mm[i]), p, pol, angle);
+    }
+    return std::unique_ptr<Tracker>(new Tracker(std::move(m)));
+}
+
+Status Tracker::track(const cv::Mat& left, const cv::Mat& right, uint64_t frame_index,
+                      int64_t capture_ns, MeshFrame& out, StageClock* clock,
+                      std::array<int64_t, kTrackStages>* stage_ns) {
+    Impl& m = *impl_;
+    const cv::Mat* img[2] = {&left, &right};
+    for (int v = 0; v < 2; ++v) {
+        if (img[v]->type() != CV_8UC1 || img[v]->size() != m.calib.image_size) {
+            return make_error(Errc::invalid_argument,
+                              std::string(v == 0 ? "left" : "right") + " image of frame " +
+                                  std::to_string(frame_index) +
+                                  " is not 8-bit grey of the calibration's size");
+        }
+    }
+    int64_t t_prev = clock ? clock->now_ns() : 0;
+    auto lap = [&](TrackStage s) {
+        if (!clock || !stage_ns)
+            return;
+        const int64_t t = clock->now_ns();
+        (*stage_ns)[size_t(s)] = t - t_prev;
+        t_prev = t;
+    };
+    if (stage_ns)
+        stage_ns->fill(0);
+
+    const size_t n = m.topo->vertex_count();
+    // 1. Predict each corner in each view and find it again on its X-corner.
+    m.Xp.resize(n);
+    for (size_t i = 0; i < n; ++i)
+        m.Xp[i] = m.has2[i] ? m.X1[i] + (m.X1[i] - m.X2[i]) : m.X1[i];
+    for (int v = 0; v < 2; ++v) {
+        int radius = m.prm.min_search_radius_px;
+        m.predict_view(v, radius);
+        if (auto s = refine_xcorners(*img[v], m.pred[size_t(v)], radius, m.fixes[size_t(v)],
+                                     m.prm.xcorner);
+            !s)
+            return s.error();
+        m.retry_view(v, *img[v]);
+        if (m.prm.fault_injection)
+            m.prm.fault_injection(frame_index, v, m.fixes[size_t(v)]);
+    }
+    lap(TrackStage::refine);
+
+    const MeshTopology& T0 = *m.topo;
+    // 2. Triangulate the corners found in both views (right polarity, epipolar consistent).
+    m.tri.assign(n, 0);
+    m.Xt.resize(n);
+    for (int v = 0; v < 2; ++v) {
+        auto& nm = m.norm[size_t(v)];
+        nm.resize(n);
+        for (size_t i = 0; i < n; ++i) {
+            const XCornerFix& f = m.fixes[size_t(v)][i];
+            const bool ok = m.kind_ok(v, i, f);
+            if (ok)
+                m.bright[size_t(v)][i] = f.corner.bright_angle;
+            m.found_old[size_t(v)][i] = m.found[size_t(v)][i];
+            m.px_old[size_t(v)][i] = m.px[size_t(v)][i];
+            m.found[size_t(v)][i] = ok;
+            m.px[size_t(v)][i] = ok ? f.corner.position_px : m.pred[size_t(v)][i];
+            nm[i] = cv::Point2d(m.px[size_t(v)][i]);
+        }
+        normalize_points(m.calib, v, nm);
+        const auto& f = m.found[size_t(v)];
+        const auto& p = m.px[size_t(v)];
+        for (size_t i = 0; i < n; ++i) {
+            if (!f[i])
+                continue;
+            for (int k = 0; k < 4; ++k) {
+                const int32_t j = T0.neighbours[i][size_t(k)];
+                if (j < 0 || !f[size_t(j)])
+                    continue;
+                m.offset[size_t(v)][i][size_t(k)] = p[i] - p[size_t(j)];
+                m.has_offset[size_t(v)][i][size_t(k)] = 1;
+            }
+        }
+    }
+    for (size_t i = 0; i < n; ++i) {
+        if (!m.found[0][i] || !m.found[1][i])
+            continue;
+        if (m.epipolar_px(m.norm[0][i], m.norm[1][i]) > m.prm.max_epipolar_px)
+            continue;
+        const cv::Point2d x[2] = {m.norm[0][i], m.norm[1][i]};
+        cv::Point3d X;
+        if (triangulate_dlt(m.nv, x, 2, X))
+            m.Xt[i] = X, m.tri[i] = 1;
+    }
+    lap(TrackStage::triangulate);
+
+    // 3. Validity criterion (paper 6.2) on every edge between triangulated corners; a corner fails
+    //    when at least half of its edges fail (its neighbours, with one bad edge each, survive).
+    m.valid.assign(n, 0);
+    const MeshTopology& T = *m.topo;
+    for (size_t i = 0; i < n; ++i) {
+        if (!m.tri[i])
+            continue;
+        int edges = 0, fails = 0;
+        for (int k = 0; k < 4; ++k) {
+            const int32_t j = T.neighbours[i][size_t(k)];
+            if (j < 0 || !m.tri[size_t(j)])
+                continue;
+            // The +u/+v edge of i, or the +u/+v edge of j pointing back at i; only a recent length
+            // says how much an edge may change.
+            const size_t a = k < 2 ? i : size_t(j), e = size_t(k < 2 ? k : k - 2);
+            const float last = m.frames - m.last_len_frame[a][e] <= 2 ? m.last_len[a][e] : 0.f;
+            ++edges;
+            if (!m.edge_ok(dist(m.Xt[i], m.Xt[size_t(j)]), last))
+                ++fails;
+        }
+        // A corner none of whose neighbours could be checked keeps to its own motion.
+        // And with a motion history, the corner must be near its prediction: a tracker that jumped
+        // to another corner next to its only checked neighbour keeps that edge's length, not its
+        // own path.
+        const double jump = dist(m.Xt[i], m.Xp[i]);
+        // Without a motion history (just found again), its offsets to its neighbours must be the
+        // ones it had: the local fabric turns slowly; a corner one diagonal off turns them by 90
+        // deg.
+        // An estimated corner (state 1 or 2 last frame) found again must be near its estimate,
+        // which moved with the surface while it was hidden.
+        const bool followed = m.has2[i] || m.prev_state[i] == 1 || m.prev_state[i] == 2;
+        if (!followed && edges > 0) {
+            for (int k = 0; k < 4; ++k) {
+                const int32_t j = T.neighbours[i][size_t(k)];
+                if (j < 0 || !m.tri[size_t(j)] || !m.has_offset3[i][size_t(k)])
+                    continue;
+                const cv::Point3d off = m.Xt[i] - m.Xt[size_t(j)];
+                if (cv::norm(off - cv::Point3d(m.offset3[i][size_t(k)])) > 0.5 * m.mu)
+                    ++fails;
+            }
+        }
+        // A corner found again after it was estimated or lost continues the lattice's lines: the
+        // fabric is smooth, so its edge to a neighbour turns little from the neighbour's next
+        // edge on the same line (a tracker on the occluder's outline does not).
+        if (m.prev_state[i] != 0 && edges > 0) {
+            for (int k = 0; k < 4; ++k) {
+                const int32_t j = T.neighbours[i][size_t(k)];
+                if (j < 0 || !m.tri[size_t(j)])
+                    continue;
+                const int32_t jj = T.neighbours[size_t(j)][size_t(k)];
+                if (jj < 0 || !m.tri[size_t(jj)])
+                    continue;
+                const cv::Point3d a = m.Xt[size_t(j)] - m.Xt[i];
+                const cv::Point3d b = m.Xt[size_t(jj)] - m.Xt[size_t(j)];
+                const double na = cv::norm(a), nb = cv::norm(b);
+                if (na <= 0 || nb <= 0 || a.dot(b) < std::cos(0.25 * CV_PI) * na * nb)
+                    ++fails;
+            }
+        }
+        m.valid[i] = edges > 0 ? (2 * fails < edges && (!followed || jump < 0.5 * m.mu))
+                               : (m.has2[i] && jump < m.prm.max_edge_change_mm);
+    }
+    lap(TrackStage::validate);
+
+    // 4. Occlusions: corners that failed are estimated from one view or interpolated (paper 6.3,
+    //    6.4); the estimates guide the search in the next frame (6.5).
+    m.est.assign(n, 3);
+    m.Xe.resize(n);
+    for (size_t i = 0; i < n; ++i) {
+        if (m.valid[i])
+            m.est[i] = 0, m.Xe[i] = m.Xt[i];
+    }
+    m.newton_iterations = 0;
+    if (m.prm.estimate_occluded && m.frames > 0) {
+        m.estimate_occluded(T, n);
+        // Tracking guidance (6.5): where an estimated corner was not found, its image position is
+        // the estimate's projection, so the search resumes where the corner will reappear.
+        for (int v = 0; v < 2; ++v) {
+            m.guide_pts.clear();
+            m.guide_idx.clear();
+            for (size_t i = 0; i < n; ++i) {
+                if ((m.est[i] == 1 || m.est[i] == 2) && !m.found[size_t(v)][i])
+                    m.guide_pts.push_back(m.Xe[i]), m.guide_idx.push_back(i);
+            }
+            m.project(v, m.guide_pts, m.guide_at);
+            for (size_t q = 0; q < m.guide_idx.size(); ++q)
+                m.px[size_t(v)][m.guide_idx[q]] = m.guide_at[q];
+        }
+    }
+
+    lap(TrackStage::occlusion);
+
+    // 5. Update the state. A lost corner keeps its last position and has no motion; an estimated
+    //    one moves with its estimate (its prediction for the next frame).
+    for (size_t i = 0; i < n; ++i) {
+        if (m.est[i] <= 2) {
+            m.X2[i] = m.X1[i];
+            // Motion only from two measured positions: an estimate's noise, extrapolated, runs off.
+            m.has2[i] = m.est[i] == 0 && m.prev_state[i] == 0;
+            m.X1[i] = m.Xe[i];
+            m.has1[i] = 1;
+        } else {
+            m.has2[i] = 0;
+        }
+        m.prev_state[i] = m.est[i];
+    }
+    for (size_t i = 0; i < n; ++i) {
+        if (!m.valid[i])
+            continue;
+        for (int k = 0; k < 2; ++k) {
+            const int32_t j = T.neighbours[i][size_t(k)];
+            if (j >= 0 && m.valid[size_t(j)]) {
+                m.last_len[i][size_t(k)] = float(dist(m.X1[i], m.X1[size_t(j)]));
+                m.last_len_frame[i][size_t(k)] = m.frames;
+            }
+        }
+    }
+    for (size_t i = 0; i < n; ++i) {
+        if (!m.valid[i])
+            continue;
+        for (int k = 0; k < 4; ++k) {
+            const int32_t j = T.neighbours[i][size_t(k)];
+            if (j < 0 || !m.valid[size_t(j)])
+                continue;
+            m.offset3[i][size_t(k)] = cv::Point3f(m.X1[i] - m.X1[size_t(j)]);
+            m.has_offset3[i][size_t(k)] = 1;
+        }
+    }
+    if (m.prm.extend_lattice && m.frames > 0)
+        m.extend(img);
+    lap(TrackStage::extend);
+    // The optical-flow fallback needs the previous images. It only has to bring a corner within
+    // the X-corner search window, so half resolution does (a quarter of the bytes to keep every
+    // frame; buffers reused: no allocation).
+    for (int v = 0; v < 2; ++v)
+        cv::resize(*img[v], m.prev_img[size_t(v)], cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+    ++m.frames;
+
+    const size_t nn = m.topo->vertex_count();
+    out.frame_index = frame_index;
+    out.capture_ns = capture_ns;
+    out.topology = m.topo;
+    out.pos_mm.resize(nn);
+    out.state.resize(nn);
+    for (size_t i = 0; i < nn; ++i) {
+        out.pos_mm[i] = cv::Point3f(m.X1[i]);
+        // Joined this frame: just validated.
+        out.state[i] = i < n ? VertexState(m.est[i]) : VertexState::triangulated;
+    }
+    out.update_report();
+    out.report.newton_iterations = m.newton_iterations;
+    return {};
+}
+
+// One view (paper 6.3): a corner that failed but was found in a view lies on that view's ray; its
+// depth, jointly with the other such corners it shares edges with, keeps its edges at their
+// lengths of the last frame (triangle pose estimation, Newton) and, beyond the paper, its grid
+// lines' second differences (OneViewBend: the lengths alone leave the depth of a patch facing the
+// camera free, which on a 240-frame take left one-view errors of 10 mm). Found in both views but
+// failed, the view is chosen by the criterion: each view's estimate from the valid neighbours
+// alone, the one whose edges fit. Then (6.4) corners hidden in both views, or whose estimate
+// failed, are interpolated from the lattice around them; a corner with no known corner around stays
+// lost.
+void Tracker::Impl::estimate_occluded(const MeshTopology& T, size_t n) {
+    // Edge lengths of the last frame need both ends known then.
+    auto last_len_ok = [&](size_t i, size_t j) { return prev_state[i] <= 2 && prev_state[j] <= 2; };
+    ov_view.assign(n, -1);
+    cand.clear();
+    for (size_t i = 0; i < n; ++i) {
+        if (est[i] == 0 || prev_state[i] > 2)
+            continue;
+        const bool f0 = found[0][i] != 0, f1 = found[1][i] != 0;
+        if (f0 != f1) {
+            ov_view[i] = f0 ? 0 : 1;
+        } else if (f0 && f1) {
+            // Both: each view's estimate from the valid neighbours; the better fit wins.
+            double best = 1e30;
+            for (int v = 0; v < 2; ++v) {
+                auto ray = ray_of(calib, v, px[size_t(v)][i]);
+                if (!ray)
+                    continue;
+                OneViewProblem pb;
+                pb.unknowns.push_back({*ray, std::max(1.0, depth_along(*ray, X1[i]))});
+                for (int k = 0; k < 4; ++k) {
+                    const int32_t j = T.neighbours[i][size_t(k)];
+                    if (j < 0 || est[size_t(j)] != 0 || !last_len_ok(i, size_t(j)))
+                        continue;
+                    pb.fixed_mm.push_back(Xe[size_t(j)]);
+                    pb.edges.push_back(
+                        {0, int(pb.fixed_mm.size() - 1), true, dist(X1[i], X1[size_t(j)])});
+                }
+                auto sol = solve_one_view(pb, prm.one_view);
+                if (!sol || !sol->converged)
+                    continue;
+                newton_iterations = std::max(newton_iterations, sol->iterations);
+                if (sol->max_residual_mm < best)
+                    best = sol->max_residual_mm, ov_view[i] = int8_t(v);
+            }
+        }
+        if (ov_view[i] >= 0)
+            cand.push_back(i);
+    }
+    // Unknowns need two edges (to valid corners or to other unknowns); drop the rest until stable.
+    unknown_of.assign(n, -1);
+    bool changed = true;
+    while (changed) {
+        changed = false;
+        for (size_t i : cand) {
+            if (ov_view[i] < 0)
+                continue;
+            int edges = 0;
+            for (int k = 0; k < 4; ++k) {
+                const int32_t j = T.neighbours[i][size_t(k)];
+                if (j >= 0 && (est[size_t(j)] == 0 || ov_view[size_t(j)] >= 0) &&
+                    last_len_ok(i, size_t(j)))
+                    ++edges;
+            }
+            if (edges < 2)
+                ov_view[i] = -1, changed = true;
+        }
+    }
+    // Connected groups of unknowns, each one problem.
+    comp.assign(n, -1);
+    int ncomp = 0;
+    for (size_t s0 : cand) {
+        if (ov_view[s0] < 0 || comp[s0] >= 0)
+            continue;
+        members.clear();
+        stack.assign(1, s0);
+        comp[s0] = ncomp;
+        while (!stack.empty()) {
+            const size_t i = stack.back();
+            stack.pop_back();
+            members.push_back(i);
+            for (int k = 0; k < 4; ++k) {
+                const int32_t j = T.neighbours[i][size_t(k)];
+                if (j >= 0 && ov_view[size_t(j)] >= 0 && comp[size_t(j)] < 0 &&
+                    last_len_ok(i, size_t(j))) {
+                    comp[size_t(j)] = ncomp;
+                    stack.push_back(size_t(j));
+                }
+            }
+        }
+        ++ncomp;
+        OneViewProblem pb;
+        bool ok = true;
+        for (size_t q = 0; q < members.size() && ok; ++q) {
+            const size_t i = members[q];
+            unknown_of[i] = int(q);
+            auto ray = ray_of(calib, ov_view[i], px[size_t(ov_view[i])][i]);
+            ok = ray.ok();
+            if (ok)
+                pb.unknowns.push_back({*ray, std::max(1.0, depth_along(*ray, X1[i]))});
+        }
+        if (!ok)
+            continue;
+        for (size_t i : members) {
+            for (int k = 0; k < 4; ++k) {
+                const int32_t j = T.neighbours[i][size_t(k)];
+                if (j < 0 || !last_len_ok(i, size_t(j)))
+                    continue;
+                const double len = dist(X1[i], X1[size_t(j)]);
+                if (est[size_t(j)] == 0) {
+                    pb.fixed_mm.push_back(Xe[size_t(j)]);
+                    pb.edges.push_back({unknown_of[i], int(pb.fixed_mm.size() - 1), true, len});
+                } else if (ov_view[size_t(j)] >= 0 && comp[size_t(j)] == comp[i] && size_t(j) > i) {
+                    pb.edges.push_back({unknown_of[i], unknown_of[size_t(j)], false, len});
+                }
+            }
+        }
+        // Bends: every three consecutive corners of a grid line that touch this group, each
+        // fixed or in the group and all known last frame; added once, by its first member.
+        auto in_group = [&](int32_t j) { return j >= 0 && comp[size_t(j)] == comp[members[0]]; };
+        auto usable = [&](int32_t j) {
+            return j >= 0 && prev_state[size_t(j)] <= 2 && (est[size_t(j)] == 0 || in_group(j));
+        };
+        if (prm.one_view_bend_weight > 0) {
+            for (size_t i : members) {
+                for (int axis = 0; axis < 2; ++axis) {
+                    const int32_t fwd = T.neighbours[i][size_t(axis)];
+                    const int32_t back = T.neighbours[i][size_t(axis + 2)];
+                    // The triples (back2, back, i), (back, i, fwd), (i, fwd, fwd2).
+                    const int32_t back2 =
+                        back >= 0 ? T.neighbours[size_t(back)][size_t(axis + 2)] : -1;
+                    const int32_t fwd2 = fwd >= 0 ? T.neighbours[size_t(fwd)][size_t(axis)] : -1;
+                    const std::array<std::array<int32_t, 3>, 3> triples{{{back2, back, int32_t(i)},
+                                                                         {back, int32_t(i), fwd},
+                                                                         {int32_t(i), fwd, fwd2}}};
+                    for (const auto& t : triples) {
+                        if (!usable(t[0]) || !usable(t[1]) || !usable(t[2]))
+                            continue;
+                        const int32_t first = in_group(t[0]) ? t[0] : in_group(t[1]) ? t[1] : t[2];
+                        if (size_t(first) != i)
+                            continue;
+                        OneViewBend b;
+                        b.weight = prm.one_view_bend_weight;
+                        const cv::Point3d tgt =
+                            X1[size_t(t[0])] - 2.0 * X1[size_t(t[1])] + X1[size_t(t[2])];
+                        b.target_mm = cv::Vec3d(tgt.x, tgt.y, tgt.z);
+                        for (int q = 0; q < 3; ++q) {
+                            const size_t j = size_t(t[size_t(q)]);
+                            b.fixed[q] = !in_group(int32_t(j));
+                            if (b.fixed[q]) {
+                                pb.fixed_mm.push_back(Xe[j]);
+                                b.idx[q] = int(pb.fixed_mm.size() - 1);
+                            } else {
+                                b.idx[q] = unknown_of[j];
+                            }
+                        }
+                        pb.bends.push_back(b);
+                    }
+                }
+            }
+        }
+        auto sol = solve_one_view(pb, prm.one_view);
+        if (!sol)
+            continue;
+        newton_iterations = std::max(newton_iterations, sol->iterations);
+        // Accepted when it converged and every edge is back near its length (a stretch the
+        // fabric can make in a frame).
+        if (!sol->converged || sol->max_residual_mm > prm.max_edge_change_mm)
+            continue;
+        for (size_t i : members) {
+            est[i] = 1;
+            Xe[i] = sol->points_mm[size_t(unknown_of[i])];
+        }
+    }
+
+    // 6.4: the rest, from the lattice around them (positions of the last frame where known).
+    fill_prev.resize(n);
+    fill_cur.resize(n);
+    fill_prev_known.resize(n);
+    fill_cur_known.resize(n);
+    size_t holes = 0;
+    for (size_t i = 0; i < n; ++i) {
+        fill_prev[i] = cv::Point3f(X1[i]);
+        fill_prev_known[i] = prev_state[i] <= 1 ? 1 : prev_state[i] == 2 ? 2 : 0;
+        fill_cur[i] = cv::Point3f(Xe[i]);
+        fill_cur_known[i] = est[i] == 0 ? 1 : est[i] == 1 ? 2 : 0;
+        holes += est[i] > 1;
+    }
+    if (holes == 0)
+        return;
+    auto nf = filler.fill(T, prm.fill_method, fill_prev, fill_prev_known, fill_cur, fill_cur_known,
+                          filled);
+    if (!nf)
+        return;
+    for (size_t i = 0; i < n; ++i) {
+        if (est[i] > 1 && filled[i])
+            est[i] = 2, Xe[i] = cv::Point3d(fill_cur[i]);
+    }
+}
+
+// Corners that come into view (the arm turns) join the lattice: at each valid border corner, the
+// missing grid neighbour is predicted by continuing the line through it, searched in both views
+// with the polarity a neighbour must have, triangulated, and accepted only if its edge to the
+// border corner passes the edge statistics.
+void Tracker::Impl::extend(const cv::Mat* img[2]) {
+    const MeshTopology& T = *topo;
+    const size_t n = T.vertex_count();
+    struct Proposal {
+        cv::Point2i uv;
+        size_t from, back;  // the border corner and the one behind it on the same grid line
+        float step_px;      // length of the continued line's step in the left view
+    };
+    std::vector<Proposal> props;
+    std::unordered_set<int64_t> proposed;
+    std::array<std::vector<cv::Point2f>, 2> where;
+    for (size_t i = 0; i < n; ++i) {
+        if (!valid[i] || !found[0][i] || !found[1][i])
+            continue;
+        for (int k = 0; k < 4; ++k) {
+            if (T.neighbours[i][size_t(k)] >= 0)
+                continue;
+            const cv::Point2i uv = T.grid_uv[i] + kStep[k];
+            if (known.count(uv_key(uv)) || !proposed.insert(uv_key(uv)).second)
+                continue;
+            if (auto w = ext_wait.find(uv_key(uv)); w != ext_wait.end() && w->second.next > frames)
+                continue;
+            const int32_t back = T.neighbours[i][size_t((k + 2) % 4)];
+            if (back < 0 || !valid[size_t(back)])
+                continue;
+            const cv::Point2f step = px[0][i] - px[0][size_t(back)];
+            props.push_back({uv, i, size_t(back), float(cv::norm(step))});
+            for (int v = 0; v < 2; ++v) {
+                const cv::Point2f p = px[size_t(v)][i], q = px[size_t(v)][size_t(back)];
+                where[size_t(v)].push_back(p + (p - q));
+            }
+        }
+    }
+    if (props.empty())
+        return;
+    // Most proposals find nothing (the fabric's edge, the far side of the arm): the left view is
+    // searched first, and the right one only where the left found a corner of the other kind near
+    // the continued line. The window is what that acceptance test allows.
+    std::vector<float> steps;
+    for (const Proposal& pr : props)
+        steps.push_back(pr.step_px);
+    std::nth_element(steps.begin(), steps.begin() + long(steps.size() / 2), steps.end());
+    const int radius =
+        std::clamp(int(std::ceil(0.4f * steps[steps.size() / 2])), 1, prm.max_search_radius_px);
+    std::array<std::vector<XCornerFix>, 2> fx;
+    if (!refine_xcorners(*img[0], where[0], radius, fx[0], prm.xcorner))
+        return;
+    std::vector<size_t> left_ok;
+    std::vector<cv::Point2f> right_where;
+    for (size_t p = 0; p < props.size(); ++p) {
+        const XCornerFix& f = fx[0][p];
+        const size_t from = props[p].from;
+        const float step_px = props[p].step_px;
+        // An edge neighbour is of the other kind than the corner it continues from; found near
+        // where the line predicts it, and not back on the corner it continues from.
+        if (!f.found || same_kind(f.corner.bright_angle, bright[0][from]) ||
+            cv::norm(f.corner.position_px - where[0][p]) > 0.4 * step_px ||
+            cv::norm(f.corner.position_px - px[0][from]) < 0.5 * step_px) {
+            // Nothing there: look again in 2, then every 4 frames (a corner turning into view
+            // joins a few frames late; searching every border every frame costs a fifth of the
+            // frame).
+            auto& w = ext_wait[uv_key(props[p].uv)];
+            w.fails = uint8_t(std::min(w.fails + 1, 2));
+            w.next = frames + (uint64_t(1) << w.fails);
+            continue;
+        }
+        left_ok.push_back(p);
+        right_where.push_back(where[1][p]);
+    }
+    if (left_ok.empty())
+        return;
+    std::vector<XCornerFix> right_fx;
+    if (!refine_xcorners(*img[1], right_where, radius, right_fx, prm.xcorner))
+        return;
+    std::vector<cv::Point2i> grid;  // copied only when a corner joins
+    std::vector<cv::Point2d> one(1);
+    for (size_t q = 0; q < left_ok.size(); ++q) {
+        const size_t p = left_ok[q];
+        const size_t from = props[p].from;
+        const XCornerFix* f2[2] = {&fx[0][p], &right_fx[q]};
+        if (!f2[1]->found || same_kind(f2[1]->corner.bright_angle, bright[1][from]))
+            continue;
+        cv::Point2d nmz[2];
+        cv::Point2f at[2];
+        int8_t polarity[2];
+        uint16_t angle[2];
+        for (int v = 0; v < 2; ++v) {
+            at[v] = f2[v]->corner.position_px;
+            polarity[v] = f2[v]->corner.polarity;
+            angle[v] = f2[v]->corner.bright_angle;
+            one[0] = cv::Point2d(at[v]);
+            normalize_points(calib, v, one);
+            nmz[v] = one[0];
+        }
+        if (epipolar_px(nmz[0], nmz[1]) > prm.max_epipolar_px)
+            continue;
+        cv::Point3d X;
+        if (!triangulate_dlt(nv, nmz, 2, X) || !edge_ok(dist(X, X1[from]), 0.f))
+            continue;
+        // The surface is smooth: the new corner continues the 3D line through its two neighbours
+        // (a corner one square off sideways misses by a square).
+        const cv::Point3d line = 2.0 * X1[from] - X1[props[p].back];
+        if (dist(X, line) > 0.35 * mu)
+            continue;
+        // Every other lattice neighbour the new corner has must agree with the edge statistics,
+        // and it must not be a corner the lattice has already (a lattice that wrapped around).
+        bool consistent = true;
+        for (int k = 0; k < 4 && consistent; ++k) {
+            auto it = index_of.find(uv_key(props[p].uv + kStep[k]));
+            if (it == index_of.end() || it->second == from || it->second >= n || !valid[it->second])
+                continue;
+            consistent = edge_ok(dist(X, X1[it->second]), 0.f);
+        }
+        for (size_t j = 0; j < X1.size() && consistent; ++j)
+            consistent = dist(X, X1[j]) >= 0.5 * mu;
+        if (!consistent)
+            continue;
+        if (grid.empty())
+            grid = T.grid_uv;
+        grid.push_back(props[p].uv);
+        known.insert(uv_key(props[p].uv));
+        index_of[uv_key(props[p].uv)] = X1.size();
+        add_vertex(X, at, polarity, angle);
+    }
+    if (!grid.empty())
+        topo = std::make_shared<MeshTopology>(MeshTopology::from_grid(std::move(grid)));
+}
+
+std::shared_ptr<const MeshTopology> Tracker::topology() const {
+    return impl_->topo;
+}
+const std::vector<cv::Point2f>& Tracker::image_points(int view) const {
+    return impl_->px[size_t(view & 1)];
+}
+const std::vector<uint8_t>& Tracker::found(int view) const {
+    return impl_->found[size_t(view & 1)];
+}
+TrackerSnapshot Tracker::snapshot() const {
+    const Impl& m = *impl_;
+    TrackerSnapshot s;
+    const size_t n = m.topo->vertex_count();
+    s.frames = m.frames;
+    s.grid_uv = m.topo->grid_uv;
+    s.pos_mm.resize(n);
+    for (size_t i = 0; i < n; ++i)
+        s.pos_mm[i] = cv::Point3f(m.X1[i]);
+    s.state = m.prev_state;
+    s.state.resize(n, 0);
+    for (size_t v = 0; v < 2; ++v) {
+        s.px[v] = m.px[v];
+        s.found[v] = m.found[v];
+        s.polarity[v] = m.pol[v];
+        s.bright[v] = m.bright[v];
+    }
+    return s;
+}
+
+Status Tracker::restore(const TrackerSnapshot& s) {
+    Impl& m = *impl_;
+    const size_t n = s.vertex_count();
+    const auto& rest_uv = m.topo->grid_uv;
+    bool sizes = s.pos_mm.size() == n && s.state.size() == n;
+    for (size_t v = 0; v < 2; ++v)
+        sizes = sizes && s.px[v].size() == n && s.found[v].size() == n &&
+                s.polarity[v].size() == n && s.bright[v].size() == n;
+    if (!sizes)
+        return make_error(Errc::invalid_argument, "tracker snapshot: per-vertex arrays of " +
+                                                      std::to_string(n) +
+                                                      " vertices differ in size");
+    if (m.frames != 0 || n < rest_uv.size() ||
+        !std::equal(rest_uv.begin(), rest_uv.end(), s.grid_uv.begin()))
+        return make_error(Errc::invalid_argument,
+                          "tracker snapshot: not of this rest model (its first vertices differ), "
+                          "or the tracker has tracked already");
+    std::unordered_set<int64_t> seen;
+    for (size_t i = 0; i < n; ++i) {
+        if (!seen.insert(uv_key(s.grid_uv[i])).second)
+            return make_error(Errc::invalid_argument,
+                              "tracker snapshot: grid corner (" + std::to_string(s.grid_uv[i].x) +
+                                  "," + std::to_string(s.grid_uv[i].y) + ") twice");
+        const cv::Point3f& X = s.pos_mm[i];
+        if (!std::isfinite(X.x) || !std::isfinite(X.y) || !std::isfinite(X.z) ||
+            s.state[i] >= kVertexStateCount)
+            return make_error(
+                Errc::invalid_argument,
+                "tracker snapshot: vertex " + std::to_string(i) + ": bad position or state");
+    }
+    // Rebuild every per-vertex array as the lattice had grown, then take the last frame's values.
+    const size_t rest_n = rest_uv.size();
+    m.X1.clear(), m.X2.clear(), m.has1.clear(), m.has2.clear(), m.prev_state.clear();
+    m.last_len.clear(), m.last_len_frame.clear(), m.offset3.clear(), m.has_offset3.clear();
+    for (size_t v = 0; v < 2; ++v) {
+        m.pol[v].clear(), m.bright[v].clear(), m.px[v].clear(), m.px_old[v].clear();
+        m.found[v].clear(), m.found_old[v].clear(), m.offset[v].clear(), m.has_offset[v].clear();
+    }
+    m.known.clear();
+    m.index_of.clear();
+    for (size_t i = 0; i < n; ++i) {
+        const cv::Point2f p[2] = {s.px[0][i], s.px[1][i]};
+        const int8_t pol[2] = {s.polarity[0][i], s.polarity[1][i]};
+        const uint16_t angle[2] = {s.bright[0][i], s.bright[1][i]};
+        m.add_vertex(cv::Point3d(s.pos_mm[i]), p, pol, angle);
+        m.known.insert(uv_key(s.grid_uv[i]));
+        m.index_of[uv_key(s.grid_uv[i])] = i;
+        m.prev_state[i] = s.state[i];
+        for (size_t v = 0; v < 2; ++v)
+            m.found[v][i] = s.found[v][i] ? 1 : 0;
+    }
+    if (n != rest_n)
+        m.topo = std::make_shared<MeshTopology>(MeshTopology::from_grid(s.grid_uv));
+    m.ext_wait.clear();
+    m.prev_img[0].release();
+    m.prev_img[1].release();
+    m.frames = s.frames;
+    return {};
+}
+
+double Tracker::mu_mm() const {
+    return impl_->mu;
+}
+double Tracker::sigma_mm() const {
+    return impl_->sigma;
+}
+
+}  // namespace skincap::core

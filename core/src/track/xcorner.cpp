@@ -1,0 +1,965 @@
+// X-corner detection: ChESS ring response in int16 lanes, integer NMS, integer ring checks, and a
+// point-symmetry sub-pixel fit on exact int64 sums (see the header for the method and guarantees).
+#include "skincap/core/track/xcorner.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <cstdlib>
+#include <cstring>
+#include <limits>
+#include <string>
+
+namespace skincap::core {
+namespace {
+
+// The 16 ring offsets in increasing image angle, starting at +x. Radius 5: the FAST-16 derived
+// ring of the ChESS paper. Radius 10: the 22.5-degree directions rounded (radii 9.85..10).
+// angle[]: atan2(dy, dx) in binary angle units, rounded; angle[16] closes the turn. Inner rings:
+// the FAST radius-3 circle for radius 5, the radius-5 ring for radius 10; outer rings: the ring's
+// directions at radius 7 (14), rounded.
+struct RingDef {
+    int radius;
+    int dx[16];
+    int dy[16];
+    int32_t angle[17];
+    int idx[16];  // the inner ring (about 3/5 of the radius, same directions to ~4 degrees)
+    int idy[16];
+    int odx[16];  // the outer ring (about 7/5 of the radius)
+    int ody[16];
+    int extent;  // max |offset| over all three rings
+    int32_t iangle[17];
+    int32_t oangle[17];
+};
+constexpr RingDef kRing5 = {5,
+                            {5, 5, 3, 2, 0, -2, -3, -5, -5, -5, -3, -2, 0, 2, 3, 5},
+                            {0, 2, 3, 5, 5, 5, 3, 2, 0, -2, -3, -5, -5, -5, -3, -2},
+                            {0, 3969, 8192, 12415, 16384, 20353, 24576, 28799, 32768, 36737, 40960,
+                             45183, 49152, 53121, 57344, 61567, 65536},
+                            {3, 3, 2, 1, 0, -1, -2, -3, -3, -3, -2, -1, 0, 1, 2, 3},
+                            {0, 1, 2, 3, 3, 3, 2, 1, 0, -1, -2, -3, -3, -3, -2, -1},
+                            {7, 7, 5, 3, 0, -3, -5, -7, -7, -7, -5, -3, 0, 3, 5, 7},
+                            {0, 3, 5, 7, 7, 7, 5, 3, 0, -3, -5, -7, -7, -7, -5, -3},
+                            7,
+                            {0, 3356, 8192, 13028, 16384, 19740, 24576, 29412, 32768, 36124, 40960,
+                             45796, 49152, 52508, 57344, 62180, 65536},
+                            {0, 4223, 8192, 12161, 16384, 20607, 24576, 28545, 32768, 36991, 40960,
+                             44929, 49152, 53375, 57344, 61313, 65536}};
+constexpr RingDef kRing10 = {10,
+                             {10, 9, 7, 4, 0, -4, -7, -9, -10, -9, -7, -4, 0, 4, 7, 9},
+                             {0, 4, 7, 9, 10, 9, 7, 4, 0, -4, -7, -9, -10, -9, -7, -4},
+                             {0, 4362, 8192, 12022, 16384, 20746, 24576, 28406, 32768, 37130, 40960,
+                              44790, 49152, 53514, 57344, 61174, 65536},
+                             {5, 5, 3, 2, 0, -2, -3, -5, -5, -5, -3, -2, 0, 2, 3, 5},
+                             {0, 2, 3, 5, 5, 5, 3, 2, 0, -2, -3, -5, -5, -5, -3, -2},
+                             {14, 13, 10, 6, 0, -6, -10, -13, -14, -13, -10, -6, 0, 6, 10, 13},
+                             {0, 6, 10, 13, 14, 13, 10, 6, 0, -6, -10, -13, -14, -13, -10, -6},
+                             14,
+                             {0, 3969, 8192, 12415, 16384, 20353, 24576, 28799, 32768, 36737, 40960,
+                              45183, 49152, 53121, 57344, 61567, 65536},
+                             {0, 4510, 8192, 11874, 16384, 20894, 24576, 28258, 32768, 37278, 40960,
+                              44642, 49152, 53662, 57344, 61026, 65536}};
+
+const RingDef& ring_def(int radius) {
+    return radius == 10 ? kRing10 : kRing5;
+}
+
+struct Ring {
+    const RingDef* def;
+    ptrdiff_t step;
+    ptrdiff_t off[16];
+    ptrdiff_t inner[16];
+    ptrdiff_t outer[16];
+};
+
+Ring make_ring(int radius, ptrdiff_t step) {
+    Ring r{&ring_def(radius), step, {}, {}, {}};
+    for (int n = 0; n < 16; ++n) {
+        r.off[n] = r.def->dy[n] * step + r.def->dx[n];
+        r.inner[n] = r.def->idy[n] * step + r.def->idx[n];
+        r.outer[n] = r.def->ody[n] * step + r.def->odx[n];
+    }
+    return r;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Response. Every intermediate fits int16: |a_n - a_{n+4}| <= 510, SR, DR <= 2040,
+// |5 ring - 16 cross| <= 20400, response in [-30600, 10200]. Written as fixed-width lane loops
+// (struct of arrays, constant trip count) so that g++ -O2 turns them into 8- or 16-lane integer
+// vector code on SSE2 and NEON alike; integer results do not depend on how they are vectorised.
+constexpr int kLanes = 16;
+
+template <int N>
+inline void response_lanes(const uint8_t* c, const Ring& ring, int16_t* out) {
+    int16_t a[8][N];
+    int16_t dr[N];
+    for (int k = 0; k < N; ++k)
+        dr[k] = 0;
+    for (int n = 0; n < 8; ++n) {
+        const uint8_t* p = c + ring.off[n];
+        const uint8_t* q = c + ring.off[n + 8];
+        for (int k = 0; k < N; ++k) {
+            const int16_t x = p[k];
+            const int16_t y = q[k];
+            a[n][k] = static_cast<int16_t>(x + y);
+            const int16_t d = static_cast<int16_t>(x - y);
+            dr[k] = static_cast<int16_t>(dr[k] + (d < 0 ? -d : d));
+        }
+    }
+    int16_t sr[N];
+    for (int k = 0; k < N; ++k)
+        sr[k] = 0;
+    for (int n = 0; n < 4; ++n) {
+        for (int k = 0; k < N; ++k) {
+            const int16_t d = static_cast<int16_t>(a[n][k] - a[n + 4][k]);
+            sr[k] = static_cast<int16_t>(sr[k] + (d < 0 ? -d : d));
+        }
+    }
+    const uint8_t* up = c - ring.step;
+    const uint8_t* down = c + ring.step;
+    int16_t cross[N];
+    for (int k = 0; k < N; ++k)
+        cross[k] = static_cast<int16_t>(c[k] + c[k - 1] + c[k + 1] + up[k] + down[k]);
+    int16_t res[N];  // local: no aliasing between the image and out to check at run time
+    for (int k = 0; k < N; ++k) {
+        const int16_t ring_sum = static_cast<int16_t>(a[0][k] + a[1][k] + a[2][k] + a[3][k] +
+                                                      a[4][k] + a[5][k] + a[6][k] + a[7][k]);
+        const int16_t m = static_cast<int16_t>(5 * ring_sum - 16 * cross[k]);
+        res[k] = static_cast<int16_t>(5 * (sr[k] - dr[k]) - (m < 0 ? -m : m));
+    }
+    std::copy(res, res + N, out);
+}
+
+inline int32_t response_at(const uint8_t* c, const Ring& ring) {
+    int a[8];
+    int dr = 0;
+    for (int n = 0; n < 8; ++n) {
+        const int x = c[ring.off[n]];
+        const int y = c[ring.off[n + 8]];
+        a[n] = x + y;
+        dr += std::abs(x - y);
+    }
+    int sr = 0;
+    int ring_sum = 0;
+    for (int n = 0; n < 4; ++n)
+        sr += std::abs(a[n] - a[n + 4]);
+    for (int n = 0; n < 8; ++n)
+        ring_sum += a[n];
+    const int cross = c[0] + c[-1] + c[1] + c[-ring.step] + c[ring.step];
+    return 5 * (sr - dr) - std::abs(5 * ring_sum - 16 * cross);
+}
+
+// Largest of 16 responses (a vectorised integer reduction: the order does not matter).
+inline int16_t block_max(const int16_t* r) {
+    int16_t m = std::numeric_limits<int16_t>::min();
+    for (int k = 0; k < kLanes; ++k)
+        m = std::max(m, r[k]);
+    return m;
+}
+
+// Responses of row pointer `row` for x in [x0, x1) into out[x0..x1).
+void response_row(const uint8_t* row, const Ring& ring, int x0, int x1, int16_t* out) {
+    if (x1 - x0 < kLanes) {
+        for (int x = x0; x < x1; ++x)
+            out[x] = static_cast<int16_t>(response_at(row + x, ring));
+        return;
+    }
+    for (int x = x0;; x += kLanes) {
+        // The last block overlaps the previous one instead of a scalar tail: same values.
+        const int xs = std::min(x, x1 - kLanes);
+        response_lanes<kLanes>(row + xs, ring, out + xs);
+        if (xs == x1 - kLanes)
+            break;
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Ring checks around the refined point.
+struct RingInfo {
+    int32_t contrast = 0;
+    uint16_t axis[2] = {0, 0};
+    uint16_t bright = 0;
+    int8_t polarity = 0;
+};
+
+inline int32_t wrap_half(int32_t a) {  // to [-32768, 32768)
+    return static_cast<int32_t>(static_cast<int16_t>(static_cast<uint16_t>(a & 0xffff)));
+}
+
+// Bilinear sample at c + off, weights fx, fy in 1/256, result in 1/256 grey levels (<= 65280).
+inline int32_t bilinear(const uint8_t* c, ptrdiff_t off, ptrdiff_t step, int32_t fx, int32_t fy) {
+    const uint8_t* q = c + off;
+    const int32_t top = (256 - fx) * q[0] + fx * q[1];
+    const int32_t bottom = (256 - fx) * q[step] + fx * q[step + 1];
+    return ((256 - fy) * top + fy * bottom + 128) >> 8;
+}
+
+// Sign changes of v (deviations from the ring mean, > 0 bright) around the ring and their angles
+// by linear interpolation between the two samples. Returns the count (5: more than four).
+int ring_crossings(const int32_t* v, const int32_t* ang, int cross_at[4], int32_t t[5]) {
+    int ncross = 0;
+    for (int n = 0; n < 16; ++n) {
+        if ((v[n] > 0) != (v[(n + 1) & 15] > 0)) {
+            if (ncross == 4)
+                return 5;
+            cross_at[ncross++] = n;
+        }
+    }
+    for (int k = 0; k < ncross; ++k) {
+        const int n = cross_at[k];
+        const int64_t va = v[n];
+        const int64_t vb = v[(n + 1) & 15];
+        t[k] = ang[n] + static_cast<int32_t>((ang[n + 1] - ang[n]) * va / (va - vb));
+    }
+    if (ncross == 4)
+        t[4] = t[0] + kBinaryAngleTurn;
+    return ncross;
+}
+
+// Largest angle between a crossing of ring a and the nearest crossing of ring b going the same
+// way (dark to bright or back). Both have four crossings; a_up / b_up: crossing 0 goes up.
+int32_t max_bend(const int32_t* ta, bool a_up, const int32_t* tb, bool b_up) {
+    int32_t worst = 0;
+    for (int k = 0; k < 4; ++k) {
+        int32_t best = kBinaryAngleTurn;
+        for (int j = (a_up == b_up ? k : k + 1) & 1; j < 4; j += 2)
+            best = std::min(best, std::abs(wrap_half(tb[j] - ta[k])));
+        worst = std::max(worst, best);
+    }
+    return worst;
+}
+
+// The three rings, sampled bilinearly around the refined point (x_q8, y_q8).
+XCornerReject check_ring(const cv::Mat& img, int32_t x_q8, int32_t y_q8, const Ring& ring,
+                         const XCornerParams& p, RingInfo& info) {
+    const int32_t fx = x_q8 & (kXCornerPosScale - 1);
+    const int32_t fy = y_q8 & (kXCornerPosScale - 1);
+    const uint8_t* c = img.ptr<uint8_t>(y_q8 >> kXCornerPosBits) + (x_q8 >> kXCornerPosBits);
+    const ptrdiff_t step = ring.step;
+    int32_t v[16], vin[16], vout[16];
+    int32_t sum = 0, sum_in = 0, sum_out = 0;
+    for (int n = 0; n < 16; ++n) {
+        v[n] = bilinear(c, ring.off[n], step, fx, fy);
+        vin[n] = bilinear(c, ring.inner[n], step, fx, fy);
+        vout[n] = bilinear(c, ring.outer[n], step, fx, fy);
+        sum += v[n];
+        sum_in += vin[n];
+        sum_out += vout[n];
+    }
+    int64_t proj_in = 0;   // projections of the inner and outer rings on the ring, all about their
+    int64_t proj_out = 0;  // own means
+    int64_t norm = 0;
+    for (int n = 0; n < 16; ++n) {
+        v[n] = 16 * v[n] - sum;  // 16 x 256 x (sample - ring mean); > 0 is bright
+        vin[n] = 16 * vin[n] - sum_in;
+        vout[n] = 16 * vout[n] - sum_out;
+        proj_in += static_cast<int64_t>(vin[n]) * v[n];
+        proj_out += static_cast<int64_t>(vout[n]) * v[n];
+        norm += static_cast<int64_t>(v[n]) * v[n];
+    }
+    const int32_t* ang = ring.def->angle;
+    int cross_at[4];
+    int32_t t[5];
+    if (ring_crossings(v, ang, cross_at, t) != 4)
+        return XCornerReject::sectors;
+
+    // Sector k runs from the sample after crossing k to the sample of crossing k + 1.
+    int64_t mean[4];
+    for (int k = 0; k < 4; ++k) {
+        const int first = cross_at[k] + 1;
+        const int last = k == 3 ? cross_at[0] + 16 : cross_at[k + 1];
+        int64_t s = 0;
+        for (int n = first; n <= last; ++n)
+            s += v[n & 15];
+        mean[k] = s / (last - first + 1);
+    }
+    const bool up0 = v[(cross_at[0] + 1) & 15] > 0;  // sectors 0, 2 bright, or 1, 3
+    const int b0 = up0 ? 0 : 1;
+    const int64_t lo_bright = std::min(mean[b0], mean[b0 + 2]);
+    const int64_t hi_bright = std::max(mean[b0], mean[b0 + 2]);
+    const int64_t lo_dark = std::min(mean[1 - b0], mean[3 - b0]);
+    const int64_t hi_dark = std::max(mean[1 - b0], mean[3 - b0]);
+    const int64_t cmin = lo_bright - hi_dark;
+    const int64_t cmax = hi_bright - lo_dark;
+    if (cmin < 16 * 256 * static_cast<int64_t>(p.min_sector_contrast))
+        return XCornerReject::sectors;
+    if (cmin * 1000 < p.min_sector_balance_permille * cmax)
+        return XCornerReject::sectors;
+    // Radial consistency: an X-corner is constant along rays from its centre, so the inner and
+    // outer rings repeat the ring (ratios ~1; blur lowers the inner one, raises the outer). A
+    // smooth saddle of the intensity (between blobs) scales with r^2 (inner 0.36, outer 2), a cone
+    // with r; the saddle-like gaps between letters or strokes do not reach the outer ring.
+    if (proj_in * 1000 < p.min_inner_radial_permille * norm ||
+        proj_out * 1000 < p.min_outer_radial_permille * norm ||
+        proj_out * 1000 > p.max_outer_radial_permille * norm)
+        return XCornerReject::sectors;
+
+    // Straight boundaries through the centre: each ring's crossings opposite each other, and the
+    // inner and outer rings' crossings in the same directions (curved strokes, touching letters
+    // and junctions off the centre bend).
+    const int32_t e0 = wrap_half(t[2] - t[0] - kBinaryAngleTurn / 2);
+    const int32_t e1 = wrap_half(t[3] - t[1] - kBinaryAngleTurn / 2);
+    if (std::abs(e0) > p.max_opposite_error || std::abs(e1) > p.max_opposite_error)
+        return XCornerReject::sectors;
+    int cin[4], cout[4];
+    int32_t tin[5], tout[5];
+    if (ring_crossings(vin, ring.def->iangle, cin, tin) != 4 ||
+        ring_crossings(vout, ring.def->oangle, cout, tout) != 4)
+        return XCornerReject::sectors;
+    const bool up_in = vin[(cin[0] + 1) & 15] > 0;
+    const bool up_out = vout[(cout[0] + 1) & 15] > 0;
+    if (max_bend(t, up0, tin, up_in) > p.max_inner_bend ||
+        max_bend(t, up0, tout, up_out) > p.max_outer_bend ||
+        max_bend(tin, up_in, tout, up_out) > p.max_inner_outer_bend)
+        return XCornerReject::sectors;
+
+    const int32_t la = (t[0] + e0 / 2) & 32767;
+    const int32_t lb = (t[1] + e1 / 2) & 32767;
+    info.axis[0] = static_cast<uint16_t>(std::min(la, lb));
+    info.axis[1] = static_cast<uint16_t>(std::max(la, lb));
+    const int32_t m0 = t[b0] + (t[b0 + 1] - t[b0]) / 2;
+    const int32_t m2 = t[b0 + 2] + (t[b0 + 3] - t[b0 + 2]) / 2;
+    info.bright =
+        static_cast<uint16_t>((m0 + wrap_half(m2 - m0 - kBinaryAngleTurn / 2) / 2) & 32767);
+    info.polarity = info.bright < 16384 ? 1 : -1;
+    info.contrast = static_cast<int32_t>(cmin / (16 * 256));
+    return XCornerReject::none;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Sub-pixel refinement by point symmetry.
+constexpr int kMaxRefineRadius = 6;
+constexpr int kMaxDrift_px = 3;  // the refined point may lie up to 3 px from the response peak
+constexpr int kMaxPairs = 64;    // pairs per parity class; radius 6 has at most 56
+
+// Border a candidate needs: the rings (+1 for bilinear sampling) and the smoothed patch (radius
+// refine + 5, see Local) around a point up to kMaxDrift_px away.
+int refine_margin(const XCornerParams& p) {
+    return std::max(ring_def(p.ring_radius_px).extent + 1, p.refine_radius_px + 5) + kMaxDrift_px;
+}
+
+// The smoothed patch J (5x5 binomial, x256, <= 65280) and its 5-point derivatives (x12) around
+// a pixel, all three indexed alike: idx(x, y) = (y + kPC) * kPW + (x + kPC). The symmetry centre
+// c stays within +-1.5 px of the patch centre (the refinement re-centres the patch when it leaves
+// +-1 px; the secant step adds 1/2), so the pairs use gradients within gr = window + 1 of it,
+// J within gr + 2, pixels within gr + 4. The passes run over fixed widths (zeros and garbage in
+// the lanes outside the patch, never read) so that they vectorise: 16-lane rows for windows up
+// to radius 4, 24-lane rows up to 6.
+template <int MaxRadius>
+struct Layout {
+    static constexpr int kPC = MaxRadius + 3;              // patch centre index
+    static constexpr int kPW = (2 * kPC + 1 + 7) / 8 * 8;  // row stride, lanes of 8
+    static constexpr int kPRows = 2 * kPC + 1;             // J / gradient rows
+    static constexpr int kRawC = kPC + 2;                  // raw patch centre index
+    static constexpr int kRawW = kPW + 8;                  // >= kPW + 4 (binomial)
+    static constexpr int kRawRows = 2 * kRawC + 1;
+    static constexpr int kGC0 = kPC - (MaxRadius + 1);                 // first gradient column
+    static constexpr int kGW = (2 * (MaxRadius + 1) + 1 + 3) / 4 * 4;  // lanes of 4
+    static_assert(kGC0 >= 2 && kGC0 + kGW + 2 <= kPW);
+    static constexpr int idx(int x, int y) { return (y + kPC) * kPW + (x + kPC); }
+};
+using SmallLayout = Layout<4>;                 // refine radius 2..4: 16-lane rows
+using LargeLayout = Layout<kMaxRefineRadius>;  // 5..6: 24-lane rows
+
+template <class Lay>
+struct Local {
+    uint16_t j[Lay::kPRows * Lay::kPW];
+    int32_t gx[Lay::kPRows * Lay::kPW];
+    int32_t gy[Lay::kPRows * Lay::kPW];
+};
+
+// c: the patch centre in an image row; room: pixels of that row left of c, right of c.
+template <class Lay>
+void build_local(const uint8_t* c, ptrdiff_t step, int room_left, int room_right, int radius,
+                 Local<Lay>& L) {
+    constexpr int kPW = Lay::kPW;
+    constexpr int kRawW = Lay::kRawW;
+    const int gr = radius + 1;
+    const int jr = gr + 2;
+    const int rr = jr + 2;
+    uint8_t raw[Lay::kRawRows * kRawW];
+    if (room_left >= Lay::kRawC && room_right >= kRawW - Lay::kRawC) {
+        // Whole fixed-width rows (a constant-size copy; the pixels past the patch are unused).
+        for (int y = -rr; y <= rr; ++y)
+            std::memcpy(raw + (y + Lay::kRawC) * kRawW, c + y * step - Lay::kRawC, kRawW);
+    } else {
+        std::fill(raw, raw + Lay::kRawRows * kRawW, uint8_t{0});
+        for (int y = -rr; y <= rr; ++y)
+            std::copy(c + y * step - rr, c + y * step + rr + 1,
+                      raw + (y + Lay::kRawC) * kRawW + Lay::kRawC - rr);
+    }
+    // Horizontal pass: h column k is J column k (x = k - kPC), from raw columns k .. k + 4.
+    uint16_t h[Lay::kRawRows * kPW];
+    for (int r = Lay::kRawC - rr; r <= Lay::kRawC + rr; ++r) {
+        const uint8_t* q = raw + r * kRawW;
+        uint16_t* o = h + r * kPW;
+        for (int k = 0; k < kPW; ++k)
+            o[k] =
+                static_cast<uint16_t>(q[k] + 4 * q[k + 1] + 6 * q[k + 2] + 4 * q[k + 3] + q[k + 4]);
+    }
+    // Vertical pass: J row r (y = r - kPC) from h rows r .. r + 4.
+    for (int r = Lay::kPC - jr; r <= Lay::kPC + jr; ++r) {
+        const uint16_t* q = h + r * kPW;
+        uint16_t* o = L.j + r * kPW;
+        for (int k = 0; k < kPW; ++k)
+            o[k] = static_cast<uint16_t>(q[k] + 4 * q[k + kPW] + 6 * q[k + 2 * kPW] +
+                                         4 * q[k + 3 * kPW] + q[k + 4 * kPW]);
+    }
+    for (int r = Lay::kPC - gr; r <= Lay::kPC + gr; ++r) {
+        const uint16_t* q = L.j + r * kPW + Lay::kGC0;
+        int32_t* ox = L.gx + r * kPW + Lay::kGC0;
+        int32_t* oy = L.gy + r * kPW + Lay::kGC0;
+        for (int k = 0; k < Lay::kGW; ++k) {
+            ox[k] = q[k - 2] - 8 * q[k - 1] + 8 * q[k + 1] - q[k + 2];
+            oy[k] = q[k - 2 * kPW] - 8 * q[k - kPW] + 8 * q[k + kPW] - q[k + 2 * kPW];
+        }
+    }
+}
+
+// The pairs (u, v = 2c - u) of the window, per parity class of the centre in half pixels
+// c2 = 2 cb + par: u = cb + (e + par) / 2, v = cb + (par - e) / 2 with e = u - v (half pixels),
+// |e| <= 2 radius, each pair once (e = 0, u = v = c, carries nothing). Stored as index offsets
+// from idx(cb).
+struct PairTable {
+    int16_t ou[4][kMaxPairs];
+    int16_t ov[4][kMaxPairs];
+    int n[4];
+};
+
+void make_pair_table(int radius, int stride, PairTable& t) {
+    for (int cls = 0; cls < 4; ++cls) {
+        const int px = cls & 1;
+        const int py = cls >> 1;
+        int n = 0;
+        for (int ey = -2 * radius; ey <= 2 * radius; ++ey) {
+            for (int ex = -2 * radius; ex <= 2 * radius; ++ex) {
+                if (((ex - px) & 1) != 0 || ((ey - py) & 1) != 0)
+                    continue;
+                if (ex * ex + ey * ey > 4 * radius * radius)
+                    continue;
+                if (ey < 0 || (ey == 0 && ex <= 0))
+                    continue;
+                t.ou[cls][n] = static_cast<int16_t>(((ey + py) / 2) * stride + (ex + px) / 2);
+                t.ov[cls][n] = static_cast<int16_t>(((py - ey) / 2) * stride + (px - ex) / 2);
+                ++n;
+            }
+        }
+        t.n[cls] = n;
+    }
+}
+
+// Exact sums over the pairs: D = J(u) - J(v), G = grad J(u) - grad J(v) (both ~2 grad J).
+struct SymSums {
+    int64_t gxx = 0, gxy = 0, gyy = 0, gxd = 0, gyd = 0;
+};
+
+template <class Lay>
+void sym_sums(const Local<Lay>& L, const PairTable& t, int cx2, int cy2, SymSums& s) {
+    int64_t gxx = 0, gxy = 0, gyy = 0, gxd = 0, gyd = 0;
+    const int cls = (cx2 & 1) | ((cy2 & 1) << 1);
+    const int base = Lay::idx(cx2 >> 1, cy2 >> 1);
+    const int16_t* ou = t.ou[cls];
+    const int16_t* ov = t.ov[cls];
+    for (int i = 0; i < t.n[cls]; ++i) {
+        const int iu = base + ou[i];
+        const int iv = base + ov[i];
+        const int64_t d = static_cast<int32_t>(L.j[iu]) - static_cast<int32_t>(L.j[iv]);
+        const int64_t gx = L.gx[iu] - L.gx[iv];
+        const int64_t gy = L.gy[iu] - L.gy[iv];
+        gxx += gx * gx;
+        gxy += gx * gy;
+        gyy += gy * gy;
+        gxd += gx * d;
+        gyd += gy * d;
+    }
+    s = SymSums{gxx, gxy, gyy, gxd, gyd};
+}
+
+// At the final centre only: sum D^2 and the energy of J over the window's 2n pixels.
+struct SymStats {
+    int64_t dd = 0, sj = 0, sjj = 0;
+    int32_t n = 0;
+};
+
+template <class Lay>
+void sym_stats(const Local<Lay>& L, const PairTable& t, int cx2, int cy2, SymStats& s) {
+    s = SymStats{};
+    const int cls = (cx2 & 1) | ((cy2 & 1) << 1);
+    const int base = Lay::idx(cx2 >> 1, cy2 >> 1);
+    for (int i = 0; i < t.n[cls]; ++i) {
+        const int64_t ju = L.j[base + t.ou[cls][i]];
+        const int64_t jv = L.j[base + t.ov[cls][i]];
+        s.dd += (ju - jv) * (ju - jv);
+        s.sj += ju + jv;
+        s.sjj += ju * ju + jv * jv;
+    }
+    s.n = t.n[cls];
+}
+
+// Gauss-Newton step from centre c: D ~ -G.delta / 12, so delta = -12 (sum G G^T)^-1 sum G D [px].
+bool solve_step(const SymSums& s, double& dx, double& dy) {
+    const double a = static_cast<double>(s.gxx);
+    const double b = static_cast<double>(s.gxy);
+    const double c = static_cast<double>(s.gyy);
+    const double det = a * c - b * b;
+    if (!(det > 0.0))
+        return false;
+    const double bx = static_cast<double>(s.gxd);
+    const double by = static_cast<double>(s.gyd);
+    dx = -12.0 * (c * bx - b * by) / det;
+    dy = -12.0 * (a * by - b * bx) / det;
+    return true;
+}
+
+inline int round_half_up(double v) {
+    return static_cast<int>(std::floor(v + 0.5));
+}
+
+// Refines the corner near the response peak (x, y); q is relative to the peak [px].
+template <class Lay>
+XCornerReject refine_symmetric(const cv::Mat& img, int x, int y, const PairTable& t,
+                               const XCornerParams& p, double& qx, double& qy) {
+    const ptrdiff_t step = static_cast<ptrdiff_t>(img.step[0]);
+    const uint8_t* peak = img.ptr<uint8_t>(y) + x;
+    const int w = img.cols;
+    Local<Lay> L;
+    int ox = 0;  // patch centre relative to the peak [px]
+    int oy = 0;
+    build_local(peak, step, x, w - 1 - x, p.refine_radius_px, L);
+    int cx2 = 0;  // symmetry centre relative to the patch centre [half px]
+    int cy2 = 0;
+    int px2 = 1 << 20;  // the centre before the last one (a 2-cycle ends the iteration)
+    int py2 = 1 << 20;
+    double dx = 0.0;
+    double dy = 0.0;
+    SymSums s;
+    for (int it = 0;; ++it) {
+        sym_sums(L, t, cx2, cy2, s);
+        if (!solve_step(s, dx, dy))
+            return XCornerReject::not_two_edges;
+        const double lx = 0.5 * cx2 + dx;
+        const double ly = 0.5 * cy2 + dy;
+        if (!(std::fabs(ox + lx) <= kMaxDrift_px && std::fabs(oy + ly) <= kMaxDrift_px))
+            return XCornerReject::no_convergence;
+        int nx2 = round_half_up(2.0 * lx);
+        int ny2 = round_half_up(2.0 * ly);
+        if (std::abs(nx2) > 2 || std::abs(ny2) > 2) {
+            // Left the patch's +-1 px: move the patch under the estimate (integer shift).
+            const int sx = round_half_up(lx);
+            const int sy = round_half_up(ly);
+            ox += sx;
+            oy += sy;
+            build_local(peak + oy * step + ox, step, x + ox, w - 1 - x - ox, p.refine_radius_px, L);
+            nx2 -= 2 * sx;
+            ny2 -= 2 * sy;
+            px2 = 1 << 20;
+            py2 = 1 << 20;
+        } else if ((nx2 == cx2 && ny2 == cy2) || (nx2 == px2 && ny2 == py2)) {
+            // The nearest centre is this one, or two neighbouring centres each point at the
+            // other (q between them: the secant step below settles it).
+            break;
+        } else {
+            px2 = cx2;
+            py2 = cy2;
+        }
+        if (it == 7)
+            return XCornerReject::no_convergence;
+        cx2 = nx2;
+        cy2 = ny2;
+    }
+    qx = ox + 0.5 * cx2 + dx;
+    qy = oy + 0.5 * cy2 + dy;
+    // Two edge directions: 4 det / trace^2 = sin^2 of the angle between two equal edges' normals.
+    const double a = static_cast<double>(s.gxx);
+    const double b = static_cast<double>(s.gxy);
+    const double c = static_cast<double>(s.gyy);
+    const double tr = a + c;
+    if (4000.0 * (a * c - b * b) < static_cast<double>(p.min_isotropy_permille) * (tr * tr))
+        return XCornerReject::not_two_edges;
+    // Residual of the symmetric model, sum (D + G.delta/12)^2, over the patch's energy.
+    const double ux = dx / 12.0;
+    const double uy = dy / 12.0;
+    SymStats st;
+    sym_stats(L, t, cx2, cy2, st);
+    const double resid = static_cast<double>(st.dd) +
+                         2.0 * (ux * static_cast<double>(s.gxd) + uy * static_cast<double>(s.gyd)) +
+                         (ux * ux * a + 2.0 * ux * uy * b + uy * uy * c);
+    const double sj = static_cast<double>(st.sj);
+    const double energy = static_cast<double>(st.sjj) - sj * sj / (2.0 * st.n);
+    if (!(energy > 0.0) || 1000.0 * resid > static_cast<double>(p.max_asymmetry_permille) * energy)
+        return XCornerReject::asymmetric;
+
+    // Secant step: the half-pixel lattice quantises the centre and the discrete gradient is a
+    // few per cent off, so delta(c) = M (q - c) with M ~ I. Estimate M from the neighbouring
+    // centres towards q and solve delta = 0.
+    const int sx = dx >= 0.0 ? 1 : -1;
+    const int sy = dy >= 0.0 ? 1 : -1;
+    double dx1, dy1, dx2, dy2;
+    SymSums s1;
+    sym_sums(L, t, cx2 + sx, cy2, s1);
+    if (!solve_step(s1, dx1, dy1))
+        return XCornerReject::none;
+    sym_sums(L, t, cx2, cy2 + sy, s1);
+    if (!solve_step(s1, dx2, dy2))
+        return XCornerReject::none;
+    // Columns of M: (delta(c) - delta(c + h)) / h with h = +-1/2 px.
+    const double m00 = (dx - dx1) * (2.0 * sx);
+    const double m10 = (dy - dy1) * (2.0 * sx);
+    const double m01 = (dx - dx2) * (2.0 * sy);
+    const double m11 = (dy - dy2) * (2.0 * sy);
+    const double mdet = m00 * m11 - m01 * m10;
+    if (!(mdet > 0.5 && mdet < 2.0))
+        return XCornerReject::none;  // keep the Gauss-Newton estimate
+    const double ex = (m11 * dx - m01 * dy) / mdet;
+    const double ey = (m00 * dy - m10 * dx) / mdet;
+    const double rx = ox + 0.5 * cx2 + ex;
+    const double ry = oy + 0.5 * cy2 + ey;
+    if (std::fabs(rx - qx) <= 0.5 && std::fabs(ry - qy) <= 0.5 && std::fabs(rx) <= kMaxDrift_px &&
+        std::fabs(ry) <= kMaxDrift_px) {
+        qx = rx;
+        qy = ry;
+    }
+    return XCornerReject::none;
+}
+
+int pair_stride(const XCornerParams& p) {
+    return p.refine_radius_px <= 4 ? SmallLayout::kPW : LargeLayout::kPW;
+}
+
+// Checks and refines the candidate at integer (x, y), which must be refine_margin() inside.
+XCornerReject verify_and_refine(const cv::Mat& img, int x, int y, int32_t response,
+                                const Ring& ring, const PairTable& pairs, const XCornerParams& p,
+                                XCorner& out) {
+    double qx = 0.0;
+    double qy = 0.0;
+    const XCornerReject rr = p.refine_radius_px <= 4
+                                 ? refine_symmetric<SmallLayout>(img, x, y, pairs, p, qx, qy)
+                                 : refine_symmetric<LargeLayout>(img, x, y, pairs, p, qx, qy);
+    if (rr != XCornerReject::none)
+        return rr;
+    // The ring checks around the refined point: the response peak can sit a pixel or two off a
+    // corner whose squares do not quite touch, and rings off-centre see skewed sectors.
+    const int32_t x_q8 = x * kXCornerPosScale + round_half_up(qx * kXCornerPosScale);
+    const int32_t y_q8 = y * kXCornerPosScale + round_half_up(qy * kXCornerPosScale);
+    RingInfo info;
+    const XCornerReject r = check_ring(img, x_q8, y_q8, ring, p, info);
+    if (r != XCornerReject::none)
+        return r;
+    out.x_q8 = x_q8;
+    out.y_q8 = y_q8;
+    out.position_px = cv::Point2f(static_cast<float>(out.x_q8) / kXCornerPosScale,
+                                  static_cast<float>(out.y_q8) / kXCornerPosScale);
+    out.response = response;
+    out.contrast = info.contrast;
+    out.axis_angle[0] = info.axis[0];
+    out.axis_angle[1] = info.axis[1];
+    out.bright_angle = info.bright;
+    out.polarity = info.polarity;
+    return XCornerReject::none;
+}
+
+Status check_image(const cv::Mat& gray8) {
+    if (gray8.empty() || gray8.type() != CV_8UC1)
+        return make_error(Errc::invalid_argument, "xcorner: image must be a non-empty CV_8UC1");
+    return {};
+}
+
+}  // namespace
+
+const char* xcorner_reject_name(XCornerReject r) {
+    switch (r) {
+        case XCornerReject::none:
+            return "none";
+        case XCornerReject::outside_image:
+            return "outside image";
+        case XCornerReject::low_response:
+            return "low response";
+        case XCornerReject::sectors:
+            return "sectors";
+        case XCornerReject::not_two_edges:
+            return "not two edges";
+        case XCornerReject::no_convergence:
+            return "no convergence";
+        case XCornerReject::asymmetric:
+            return "asymmetric";
+    }
+    return "unknown";
+}
+
+Status validate_xcorner_params(const XCornerParams& p) {
+    auto bad = [](const char* what) {
+        return make_error(Errc::invalid_argument, std::string("xcorner params: ") + what);
+    };
+    if (p.ring_radius_px != 5 && p.ring_radius_px != 10)
+        return bad("ring_radius_px must be 5 or 10");
+    if (p.nms_radius_px < 1 || p.nms_radius_px > 8)
+        return bad("nms_radius_px must be in 1..8");  // the window stays inside the margin
+    if (p.relative_threshold_permille < 0 || p.relative_threshold_permille > 1000)
+        return bad("relative_threshold_permille must be in 0..1000");
+    if (p.refine_radius_px < 2 || p.refine_radius_px > kMaxRefineRadius)
+        return bad("refine_radius_px must be in 2..6");
+    if (p.min_sector_contrast < 0 || p.min_sector_contrast > 255)
+        return bad("min_sector_contrast must be in 0..255");
+    if (p.min_sector_balance_permille < 0 || p.min_sector_balance_permille > 1000 ||
+        p.min_inner_radial_permille < 0 || p.min_outer_radial_permille < 0 ||
+        p.max_outer_radial_permille < p.min_outer_radial_permille || p.min_isotropy_permille < 0 ||
+        p.min_isotropy_permille > 1000 || p.max_asymmetry_permille < 0)
+        return bad("per-mille parameters out of range");
+    if (p.max_opposite_error < 0 || p.max_opposite_error > kBinaryAngleTurn / 2 ||
+        p.max_inner_bend < 0 || p.max_inner_bend > kBinaryAngleTurn / 2 || p.max_outer_bend < 0 ||
+        p.max_outer_bend > kBinaryAngleTurn / 2 || p.max_inner_outer_bend < 0 ||
+        p.max_inner_outer_bend > kBinaryAngleTurn / 2)
+        return bad("max_opposite_error and the bends must be in 0..32768");
+    return {};
+}
+
+Status xcorner_response_map(const cv::Mat& gray8, int ring_radius_px, cv::Mat& response16s) {
+    if (Status s = check_image(gray8); !s)
+        return s;
+    if (ring_radius_px != 5 && ring_radius_px != 10)
+        return make_error(Errc::invalid_argument, "xcorner: ring radius must be 5 or 10");
+    response16s.create(gray8.size(), CV_16SC1);
+    response16s.setTo(0);
+    const Ring ring = make_ring(ring_radius_px, static_cast<ptrdiff_t>(gray8.step[0]));
+    const int b = ring_radius_px + 1;
+    for (int y = b; y < gray8.rows - b; ++y)
+        if (b < gray8.cols - b)
+            response_row(gray8.ptr<uint8_t>(y), ring, b, gray8.cols - b,
+                         response16s.ptr<int16_t>(y));
+    return {};
+}
+
+Status detect_xcorners(const cv::Mat& gray8, const XCornerParams& p, std::vector<XCorner>& out,
+                       XCornerWorkspace& ws) {
+    out.clear();
+    if (Status s = check_image(gray8); !s)
+        return s;
+    if (Status s = validate_xcorner_params(p); !s)
+        return s;
+    const int w = gray8.cols;
+    const int h = gray8.rows;
+    const int b = p.ring_radius_px + 1;  // the ring and the centre cross fit
+    const int margin = refine_margin(p);
+    if (w <= 2 * margin || h <= 2 * margin)
+        return {};
+    const Ring ring = make_ring(p.ring_radius_px, static_cast<ptrdiff_t>(gray8.step[0]));
+    const int n = p.nms_radius_px;
+    // Rolling window of response rows: the 2n + 1 of the suppression window and the next one
+    // (the sparse pass needs the even row below an odd row first).
+    const int nrows = 2 * n + 2;
+    constexpr int16_t kNone = std::numeric_limits<int16_t>::min();
+    const int x0 = b, x1 = w - b;  // response columns
+    const int nblocks = x1 - x0 >= kLanes ? (x1 - x0 + kLanes - 1) / kLanes : 0;
+    ws.rows.assign(static_cast<size_t>(nrows) * w, kNone);
+    ws.block_max.assign(static_cast<size_t>(nrows) * std::max(nblocks, 1), kNone);
+    ws.peaks.clear();
+    auto slot = [&](int y) { return ws.rows.data() + static_cast<size_t>(y % nrows) * w; };
+    auto bmax = [&](int y) {
+        return ws.block_max.data() + static_cast<size_t>(y % nrows) * std::max(nblocks, 1);
+    };
+    auto block_x = [&](int j) { return std::min(x0 + j * kLanes, x1 - kLanes); };
+    const int32_t thr = std::max<int32_t>(p.min_response, std::numeric_limits<int16_t>::min() + 1);
+    const int32_t pre_thr = thr / 3;
+    const bool sparse = !p.dense_response && nblocks > 0;
+    // Even rows (from b) in full, with each 16-pixel block's maximum.
+    auto full_row = [&](int y) {
+        int16_t* row = slot(y);
+        response_row(gray8.ptr<uint8_t>(y), ring, x0, x1, row);
+        int16_t* bm = bmax(y);
+        for (int j = 0; j < nblocks; ++j)
+            bm[j] = block_max(row + block_x(j));
+    };
+    // Odd rows: only the blocks next to a block of the row above or below reaching pre_thr (a
+    // corner's response peak is a few pixels across; at a pixel off it, still over a third).
+    auto sparse_row = [&](int y, bool below) {
+        int16_t* row = slot(y);
+        const uint8_t* src = gray8.ptr<uint8_t>(y);
+        const int16_t* up = bmax(y - 1);
+        const int16_t* dn = bmax(y + 1);
+        int done = x0;  // the last block overlaps the one before: keep what that computed
+        for (int j = 0; j < nblocks; ++j) {
+            const int xs = block_x(j);
+            if (up[j] >= pre_thr || (below && dn[j] >= pre_thr))
+                response_lanes<kLanes>(src + xs, ring, row + xs);
+            else
+                std::fill(row + std::max(xs, done), row + xs + kLanes, kNone);
+            done = xs + kLanes;
+        }
+    };
+
+    int full_done = b - 1;  // last even row computed
+    for (int y = b; y < h - b + n; ++y) {
+        if (y >= h - b) {
+            std::fill(slot(y), slot(y) + w, kNone);
+        } else if (!sparse) {
+            response_row(gray8.ptr<uint8_t>(y), ring, x0, x1, slot(y));
+        } else if (((y - b) & 1) == 0) {
+            if (full_done < y)
+                full_row(y);
+            full_done = y;
+        } else {
+            const bool below = y + 1 < h - b;
+            if (below && full_done < y + 1) {
+                full_row(y + 1);
+                full_done = y + 1;
+            }
+            sparse_row(y, below);
+        }
+        const int yc = y - n;
+        if (yc < margin || yc >= h - margin)
+            continue;
+        const int16_t* rc = slot(yc);
+        for (int xb = margin; xb < w - margin; xb += kLanes) {
+            const int xe = std::min(xb + kLanes, w - margin);
+            if (xe - xb == kLanes && block_max(rc + xb) < thr)
+                continue;  // nothing above threshold in these 16
+            for (int x = xb; x < xe; ++x) {
+                const int16_t r = rc[x];
+                if (r < thr)
+                    continue;
+                // Maximum of the window; on a plateau the first pixel in raster order wins.
+                bool peak = true;
+                for (int dy = -n; dy <= n && peak; ++dy) {
+                    const int16_t* rr = slot(yc + dy);
+                    for (int dx = -n; dx <= n; ++dx) {
+                        const int16_t q = rr[x + dx];
+                        const bool before = dy < 0 || (dy == 0 && dx < 0);
+                        if (q > r || (before && q == r)) {
+                            peak = false;
+                            break;
+                        }
+                    }
+                }
+                if (peak)
+                    ws.peaks.push_back(XCornerPeak{x, yc, r});
+            }
+        }
+    }
+
+    int32_t max_r = 0;
+    for (const XCornerPeak& pk : ws.peaks)
+        max_r = std::max(max_r, pk.response);
+    const int32_t rel =
+        static_cast<int32_t>(static_cast<int64_t>(max_r) * p.relative_threshold_permille / 1000);
+    const int32_t final_thr = std::max(p.min_response, rel);
+
+    PairTable pairs;
+    make_pair_table(p.refine_radius_px, pair_stride(p), pairs);
+    ws.refined.clear();
+    for (const XCornerPeak& pk : ws.peaks) {
+        if (pk.response < final_thr)
+            continue;
+        XCorner xc;
+        if (verify_and_refine(gray8, pk.x, pk.y, pk.response, ring, pairs, p, xc) ==
+            XCornerReject::none)
+            ws.refined.push_back(xc);
+    }
+
+    // Two peaks that refined onto the same corner (within 1 px): keep the stronger (the first on
+    // a tie). Peaks are in raster order, so only a few rows back need looking at.
+    const int32_t back_q8 = (2 * n + 4) * kXCornerPosScale;
+    const int64_t near2 = static_cast<int64_t>(kXCornerPosScale) * kXCornerPosScale;
+    for (size_t i = 0; i < ws.refined.size(); ++i) {
+        XCorner& ci = ws.refined[i];
+        for (size_t j = i; j-- > 0;) {
+            XCorner& cj = ws.refined[j];
+            if (cj.response < 0)
+                continue;  // already dropped
+            if (ci.y_q8 - cj.y_q8 > back_q8)
+                break;
+            const int64_t ddx = ci.x_q8 - cj.x_q8;
+            const int64_t ddy = ci.y_q8 - cj.y_q8;
+            if (ddx * ddx + ddy * ddy < near2) {
+                if (ci.response > cj.response)
+                    cj.response = -1;
+                else
+                    ci.response = -1;
+                if (ci.response < 0)
+                    break;
+            }
+        }
+    }
+    for (const XCorner& c : ws.refined)
+        if (c.response >= 0)
+            out.push_back(c);
+    return {};
+}
+
+Status detect_xcorners(const cv::Mat& gray8, const XCornerParams& params,
+                       std::vector<XCorner>& out) {
+    XCornerWorkspace ws;
+    return detect_xcorners(gray8, params, out, ws);
+}
+
+Status refine_xcorners(const cv::Mat& gray8, const std::vector<cv::Point2f>& predicted_px,
+                       int search_radius_px, std::vector<XCornerFix>& out, const XCornerParams& p) {
+    out.clear();
+    if (Status s = check_image(gray8); !s)
+        return s;
+    if (Status s = validate_xcorner_params(p); !s)
+        return s;
+    if (search_radius_px < 0 || search_radius_px > 32)
+        return make_error(Errc::invalid_argument, "xcorner: search_radius_px must be in 0..32");
+    out.resize(predicted_px.size());
+    const int w = gray8.cols;
+    const int h = gray8.rows;
+    const int margin = refine_margin(p);
+    const Ring ring = make_ring(p.ring_radius_px, static_cast<ptrdiff_t>(gray8.step[0]));
+    PairTable pairs;
+    make_pair_table(p.refine_radius_px, pair_stride(p), pairs);
+    const int side = 2 * search_radius_px + 1;
+    int16_t lanes[kLanes];
+    for (size_t i = 0; i < predicted_px.size(); ++i) {
+        XCornerFix& fix = out[i];
+        fix = XCornerFix{};
+        const cv::Point2f pr = predicted_px[i];
+        fix.corner.position_px = pr;
+        if (!(std::isfinite(pr.x) && std::isfinite(pr.y)) || std::fabs(pr.x) > 1e6f ||
+            std::fabs(pr.y) > 1e6f)
+            continue;  // outside_image
+        const int px = static_cast<int>(std::floor(pr.x + 0.5f));
+        const int py = static_cast<int>(std::floor(pr.y + 0.5f));
+        const int x0 = std::max(px - search_radius_px, margin);
+        const int x1 = std::min(px + search_radius_px, w - margin - 1);
+        const int y0 = std::max(py - search_radius_px, margin);
+        const int y1 = std::min(py + search_radius_px, h - margin - 1);
+        if (x0 > x1 || y0 > y1)
+            continue;  // outside_image
+        // Strongest response in the window (first in raster order on a tie). A whole lane block
+        // per row when it fits: cheaper than (2s+1) scalar rings.
+        const bool block = side <= kLanes && x0 + kLanes <= w - p.ring_radius_px - 1;
+        int32_t best = std::numeric_limits<int32_t>::min();
+        int bx = x0;
+        int by = y0;
+        for (int y = y0; y <= y1; ++y) {
+            const uint8_t* row = gray8.ptr<uint8_t>(y);
+            if (block)
+                response_lanes<kLanes>(row + x0, ring, lanes);
+            for (int x = x0; x <= x1; ++x) {
+                const int32_t r = block ? lanes[x - x0] : response_at(row + x, ring);
+                if (r > best) {
+                    best = r;
+                    bx = x;
+                    by = y;
+                }
+            }
+        }
+        fix.corner.x_q8 = bx * kXCornerPosScale;
+        fix.corner.y_q8 = by * kXCornerPosScale;
+        fix.corner.position_px = cv::Point2f(static_cast<float>(bx), static_cast<float>(by));
+        fix.corner.response = best;
+        if (best < p.min_response) {
+            fix.reason = XCornerReject::low_response;
+            continue;
+        }
+        XCorner xc;
+        fix.reason = verify_and_refine(gray8, bx, by, best, ring, pairs, p, xc);
+        if (fix.reason == XCornerReject::none) {
+            fix.found = true;
+            fix.corner = xc;
+        }
+    }
+    return {};
+}
+
+}  // namespace skincap::core

@@ -1,0 +1,129 @@
+#include "skincap/core/io/rest_model_file.hpp"
+#include "skincap/core/track/rest_model.hpp"
+
+#include <cmath>
+#include <filesystem>
+#include <map>
+
+#include <gtest/gtest.h>
+#include <opencv2/calib3d.hpp>
+
+namespace skincap::core {
+namespace {
+
+StereoCalibration rig() {
+    StereoCalibration c;
+    c.image_size = {1456, 1088};
+    c.M1 = cv::Matx33d(2400, 0, 728, 0, 2400, 544, 0, 0, 1);
+    c.M2 = cv::Matx33d(2400, 0, 728, 0, 2400, 544, 0, 0, 1);
+    c.D1 = (cv::Mat_<double>(1, 5) << -0.05, 0.02, 0, 0, 0);
+    c.D2 = (cv::Mat_<double>(1, 5) << -0.05, 0.02, 0, 0, 0);
+    cv::Mat R;
+    cv::Rodrigues(cv::Vec3d(0, -0.15, 0), R);  // right camera verges on the arm
+    c.R = cv::Matx33d(R);
+    c.T_mm = cv::Vec3d(-150, 0, 11);
+    return c;
+}
+
+struct Truth {
+    std::array<std::vector<LatticePoint>, 2> corners;
+    std::array<std::vector<cv::Point2i>, 2> grid;  // true (U,V) per detected corner
+    std::map<std::pair<int, int>, cv::Point3d> pos;
+};
+
+// A horizontal half-cylinder (radius 50 mm, 1 m away) covered with 20 mm squares: the arm at rest.
+Truth make_scene(const StereoCalibration& c, double square_mm) {
+    Truth t;
+    const double radius = 50, z0 = 1000;
+    for (int U = -7; U <= 7; ++U) {
+        for (int V = -3; V <= 3; ++V) {
+            const double ang = V * square_mm / radius;
+            t.pos[{U, V}] =
+                cv::Point3d(U * square_mm, -radius * std::sin(ang), z0 - radius * std::cos(ang));
+        }
+    }
+    for (int v = 0; v < 2; ++v) {
+        std::vector<cv::Point3d> X;
+        std::vector<cv::Point2i> g;
+        for (const auto& [k, p] : t.pos)
+            X.push_back(p), g.push_back({k.first, k.second});
+        cv::Vec3d rvec;
+        cv::Rodrigues(cv::Mat(c.rotation(v)), rvec);
+        std::vector<cv::Point2d> px;
+        cv::projectPoints(X, rvec, cv::Vec3d(c.translation_mm(v)), cv::Mat(c.intrinsics(v)),
+                          c.distortion(v), px);
+        for (size_t i = 0; i < px.size(); ++i) {
+            t.corners[size_t(v)].push_back(
+                {cv::Point2f(px[i]), int8_t(((g[i].x + g[i].y) & 1) ? 1 : -1)});
+            t.grid[size_t(v)].push_back(g[i]);
+        }
+    }
+    return t;
+}
+
+TEST(RestModel, RegistersTheViewsAndTriangulates) {
+    const StereoCalibration c = rig();
+    const Truth t = make_scene(c, 20);
+    RestDiagnostics diag;
+    auto m = build_rest_model(t.corners, c, 20, {}, &diag);
+    ASSERT_TRUE(m.ok()) << m.error().message;
+    EXPECT_EQ(m->topology->vertex_count(), t.pos.size());
+    EXPECT_LT(diag.median_epipolar_px, 1e-3);
+    EXPECT_LT(diag.runner_up_score, 0.8 * diag.best_score);
+    // Every vertex lands on the true corner of one rigid relabelling of the grid.
+    double worst = 0;
+    for (size_t i = 0; i < m->rest_pos_mm.size(); ++i) {
+        double best = 1e9;
+        for (const auto& [k, p] : t.pos)
+            best = std::min(best, cv::norm(cv::Point3d(m->rest_pos_mm[i]) - p));
+        worst = std::max(worst, best);
+    }
+    EXPECT_LT(worst, 0.01);
+    // Neighbours in the model are neighbours on the fabric: all edges ~ one square.
+    EXPECT_NEAR(m->mu_mm, 20.0, 0.2);
+    EXPECT_LT(m->sigma_mm, 0.3);
+}
+
+TEST(RestModel, SavesAndLoads) {
+    const StereoCalibration c = rig();
+    const Truth t = make_scene(c, 20);
+    auto m = build_rest_model(t.corners, c, 20, {});
+    ASSERT_TRUE(m.ok()) << m.error().message;
+    const auto file = std::filesystem::temp_directory_path() / "skincap-rest-model-test.yml";
+    ASSERT_TRUE(save_rest_model(file, *m).ok());
+    auto back = load_rest_model(file);
+    ASSERT_TRUE(back.ok()) << back.error().message;
+    EXPECT_EQ(back->topology->grid_uv, m->topology->grid_uv);
+    EXPECT_EQ(back->rest_pos_mm, m->rest_pos_mm);
+    EXPECT_EQ(back->rest_px[1], m->rest_px[1]);
+    EXPECT_EQ(back->polarity[0], m->polarity[0]);
+    EXPECT_DOUBLE_EQ(back->mu_mm, m->mu_mm);
+    EXPECT_EQ(back->topology->quads, m->topology->quads);
+    // A damaged file names the key.
+    {
+        cv::FileStorage fs(file.string(), cv::FileStorage::WRITE);
+        fs << "skincap_rest_model_version" << 1 << "square_mm" << 20.0;
+    }
+    auto bad = load_rest_model(file);
+    ASSERT_FALSE(bad.ok());
+    EXPECT_NE(bad.error().message.find("mu_mm"), std::string::npos) << bad.error().message;
+    std::filesystem::remove(file);
+    EXPECT_EQ(load_rest_model(file).error().code, Errc::not_found);
+}
+
+TEST(RestModel, WrongSquareSizeOrNoFabricFails) {
+    const StereoCalibration c = rig();
+    const Truth t = make_scene(c, 20);
+    // The fabric says 60 mm squares: no offset fits.
+    auto wrong = build_rest_model(t.corners, c, 60, {});
+    ASSERT_FALSE(wrong.ok());
+    EXPECT_NE(wrong.error().message.find("do not fit"), std::string::npos) << wrong.error().message;
+    std::array<std::vector<LatticePoint>, 2> none;
+    auto empty = build_rest_model(none, c, 20, {});
+    ASSERT_FALSE(empty.ok());
+    EXPECT_NE(empty.error().message.find("left view: no fabric"), std::string::npos)
+        << empty.error().message;
+}
+
+}  // namespace
+}  // namespace skincap::core

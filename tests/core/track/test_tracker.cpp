@@ -1,0 +1,472 @@
+// Tracking and reconstruction on rendered scenes, scored against the simulator's ground truth.
+#include "skincap/core/track/tracker.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <random>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
+
+#include "../temp_dir.hpp"
+#include "skincap/core/base/calibration.hpp"
+#include "skincap/core/io/rest_model_file.hpp"
+#include "skincap/core/io/tracker_state_file.hpp"
+#include "skincap/core/sim/scene.hpp"
+#include "skincap/core/sim/scoring.hpp"
+#include "skincap/core/track/rest_model.hpp"
+
+namespace skincap::core {
+namespace {
+
+struct TrackRun {
+    ScoreSummary score;
+    size_t rest_vertices = 0, final_vertices = 0;
+    double mu = 0, sigma = 0;
+};
+
+TrackRun track_scenario(Scenario scenario, int frames) {
+    SceneConfig cfg;
+    cfg.scenario = scenario;
+    cfg.seed = 3;
+    auto scene = SuitScene::create(cfg);
+    EXPECT_TRUE(scene.ok());
+    cv::Mat left, right;
+    scene->render(0, 0, 0, left);
+    scene->render(1, 0, 0, right);
+    auto rest = rest_model_from_images(left, right, scene->calibration(), scene->fabric().square_mm,
+                                       {}, {});
+    EXPECT_TRUE(rest.ok()) << (rest.ok() ? "" : rest.error().message);
+    TrackRun run;
+    if (!rest.ok())
+        return run;
+    run.rest_vertices = rest->topology->vertex_count();
+    run.mu = rest->mu_mm;
+    run.sigma = rest->sigma_mm;
+    auto tracker = Tracker::create(*rest, scene->calibration(), {});
+    EXPECT_TRUE(tracker.ok());
+    Scorer scorer;
+    MeshFrame mesh;
+    for (int f = 0; f < frames; ++f) {
+        const int64_t t = int64_t(f) * 1'000'000'000LL / 60;
+        if (f > 0) {
+            scene->render(0, t, uint64_t(f), left);
+            scene->render(1, t, uint64_t(f), right);
+        }
+        EXPECT_TRUE((*tracker)->track(left, right, uint64_t(f), t, mesh).ok());
+        const auto gt = scene->ground_truth(t);
+        if (f == 0)
+            EXPECT_TRUE(scorer.begin(mesh, gt).ok());
+        else
+            scorer.add(mesh, gt);
+        // Every vertex known to the lattice is in every later frame.
+        EXPECT_EQ(mesh.pos_mm.size(), mesh.topology->vertex_count());
+    }
+    run.score = scorer.summary();
+    run.final_vertices = mesh.pos_mm.size();
+    const auto& s0 = run.score.state[0];
+    const auto& s1 = run.score.state[1];
+    const auto& s2 = run.score.state[2];
+    std::printf(
+        "%-9s rest %zu vertices (mu %.3f sigma %.3f mm), %zu at the end: state-0 RMSE %.4f mm, max "
+        "%.3f mm, coverage %.4f, identity errors %llu; state 1: %llu RMSE %.3f mm, state 2: %llu "
+        "RMSE %.3f mm max %.2f, state 3: %llu; re-acquired %llu, mean delay %.2f frames, max "
+        "%llu, longest absence %llu frames\n",
+        scenario_name(scenario), run.rest_vertices, run.mu, run.sigma, run.final_vertices,
+        s0.rmse_mm, s0.max_mm, run.score.coverage(), (unsigned long long)run.score.identity_errors,
+        (unsigned long long)s1.count, s1.rmse_mm, (unsigned long long)s2.count, s2.rmse_mm,
+        s2.max_mm, (unsigned long long)run.score.state[3].count,
+        (unsigned long long)run.score.reacquired, run.score.reacq_delay_mean(),
+        (unsigned long long)run.score.reacq_delay_max,
+        (unsigned long long)run.score.reacq_longest_hidden);
+    return run;
+}
+
+// The accuracy table of scripts/accuracy.sh runs 240 frames; 90 keep the test short. Bounds
+// are the where met, else just below what this code measures, so a regression fails.
+TEST(Tracker, RestIsTrackedExactly) {
+    const TrackRun r = track_scenario(Scenario::rest, 60);
+    EXPECT_LE(r.score.state[0].rmse_mm, 0.3);
+    EXPECT_LE(r.score.state[0].max_mm, 5.0);
+    EXPECT_GE(r.score.coverage(), 0.98);
+    EXPECT_EQ(r.score.identity_errors, 0u);
+    EXPECT_NEAR(r.mu, 20.0, 0.2);  // the fabric's true square
+}
+
+TEST(Tracker, BulgeFastAndFlexion) {
+    for (Scenario s : {Scenario::bulge, Scenario::fast, Scenario::flexion}) {
+        const TrackRun r = track_scenario(s, 90);
+        EXPECT_LE(r.score.state[0].rmse_mm, 0.3) << scenario_name(s);
+        EXPECT_LE(r.score.state[0].max_mm, 5.0) << scenario_name(s);
+        EXPECT_GE(r.score.coverage(), 0.98) << scenario_name(s);
+        EXPECT_EQ(r.score.identity_errors, 0u) << scenario_name(s);
+        EXPECT_NEAR(r.mu, 20.0, 0.2) << scenario_name(s);
+    }
+}
+
+// Core II's targets on the occlusion scenario: the fist passes in front of the arm (t = 0.5 to
+// 2.5 s), hiding patches in one view and in both.
+TEST(Tracker, OcclusionsKeepIdentitiesAndComeBack) {
+    const TrackRun r = track_scenario(Scenario::occlusion, 180);
+    EXPECT_LE(r.score.state[0].rmse_mm, 0.3);
+    EXPECT_LE(r.score.state[0].max_mm, 5.0);
+    EXPECT_GE(r.score.coverage(), 0.98);
+    EXPECT_EQ(r.score.identity_errors, 0u);
+    EXPECT_GT(r.score.state[1].count, 0u);
+    EXPECT_LE(r.score.state[1].rmse_mm, 1.5);
+    EXPECT_GT(r.score.state[2].count, 0u);
+    EXPECT_LE(r.score.state[2].rmse_mm, 2.5);
+    EXPECT_GT(r.score.reacquired, 0u);
+    EXPECT_LE(r.score.reacq_delay_mean(), 2.0);
+}
+
+// A long occlusion: a card held in front of both cameras hides a patch of the bending arm for 40
+// frames (the image masked, the ground truth's visibility masked alike); the patch must come back
+// with the right identities, soon after it is visible again.
+TEST(Tracker, LongOcclusionComesBackWithItsIdentities) {
+    SceneConfig cfg;
+    cfg.scenario = Scenario::flexion;
+    cfg.seed = 3;
+    auto scene = SuitScene::create(cfg);
+    ASSERT_TRUE(scene.ok());
+    const StereoCalibration& calib = scene->calibration();
+    cv::Mat img[2];
+    scene->render(0, 0, 0, img[0]);
+    scene->render(1, 0, 0, img[1]);
+    auto rest = rest_model_from_images(img[0], img[1], calib, 20, {}, {});
+    ASSERT_TRUE(rest.ok());
+    // The card: in each view, the box around the 3x3 corners nearest the lattice's middle.
+    const auto gt0 = scene->ground_truth(0);
+    cv::Point3d mid(0, 0, 0);
+    for (const auto& p : rest->rest_pos_mm)
+        mid += cv::Point3d(p);
+    mid *= 1.0 / double(rest->rest_pos_mm.size());
+    std::vector<cv::Point3d> near;
+    for (const auto& p : rest->rest_pos_mm)
+        near.push_back(cv::Point3d(p));
+    std::sort(near.begin(), near.end(), [&](const cv::Point3d& a, const cv::Point3d& b) {
+        return cv::norm(a - mid) < cv::norm(b - mid);
+    });
+    near.resize(9);
+    cv::Rect card[2];
+    for (int v = 0; v < 2; ++v) {
+        std::vector<cv::Point2d> px;
+        project_points(calib, v, near, px);
+        std::vector<cv::Point2f> pf(px.begin(), px.end());
+        card[v] = cv::boundingRect(pf);
+        card[v] = cv::Rect(card[v].x - 12, card[v].y - 12, card[v].width + 24, card[v].height + 24);
+    }
+    constexpr int kFrom = 20, kTo = 60, kFrames = 100;  // hidden in frames [kFrom, kTo)
+    auto tracker = Tracker::create(*rest, calib, {});
+    ASSERT_TRUE(tracker.ok());
+    Scorer scorer;
+    MeshFrame mesh;
+    uint64_t hidden_vertex_frames = 0;
+    for (int f = 0; f < kFrames; ++f) {
+        const int64_t t = int64_t(f) * 1'000'000'000LL / 60;
+        const bool masked = f >= kFrom && f < kTo;
+        for (int v = 0; v < 2; ++v) {
+            if (f > 0)
+                scene->render(v, t, uint64_t(f), img[v]);
+            if (masked)
+                img[v](card[v] & cv::Rect(0, 0, img[v].cols, img[v].rows)).setTo(cv::Scalar(128));
+        }
+        ASSERT_TRUE((*tracker)->track(img[0], img[1], uint64_t(f), t, mesh).ok());
+        auto gt = scene->ground_truth(t);
+        if (masked) {
+            std::vector<cv::Point3d> pos;
+            for (const auto& g : gt)
+                pos.push_back(g.pos_mm);
+            for (int v = 0; v < 2; ++v) {
+                std::vector<cv::Point2d> px;
+                project_points(calib, v, pos, px);
+                // Hidden if the card covers the corner or the 8 px around it a detector needs.
+                const cv::Rect grown(card[v].x - 8, card[v].y - 8, card[v].width + 16,
+                                     card[v].height + 16);
+                for (size_t i = 0; i < gt.size(); ++i) {
+                    if (grown.contains(cv::Point(int(px[i].x), int(px[i].y))))
+                        (v == 0 ? gt[i].vis_left : gt[i].vis_right) = false;
+                }
+            }
+        }
+        if (f == 0) {
+            ASSERT_TRUE(scorer.begin(mesh, gt).ok());
+        } else {
+            scorer.add(mesh, gt);
+        }
+        if (masked)
+            hidden_vertex_frames += mesh.report.state_counts[2] + mesh.report.state_counts[3];
+    }
+    const ScoreSummary& s = scorer.summary();
+    std::printf(
+        "long occlusion: %llu vertex-frames hidden, state-2 RMSE %.3f mm (max %.2f); re-acquired "
+        "%llu, mean delay %.2f frames, max %llu, longest absence %llu frames; identity errors "
+        "%llu; coverage %.4f\n",
+        (unsigned long long)hidden_vertex_frames, s.state[2].rmse_mm, s.state[2].max_mm,
+        (unsigned long long)s.reacquired, s.reacq_delay_mean(),
+        (unsigned long long)s.reacq_delay_max, (unsigned long long)s.reacq_longest_hidden,
+        (unsigned long long)s.identity_errors, s.coverage());
+    EXPECT_GE(s.reacq_longest_hidden, 30u);
+    EXPECT_GE(s.reacquired, 9u);
+    EXPECT_LE(s.reacq_delay_mean(), 2.0);
+    EXPECT_EQ(s.identity_errors, 0u);
+    EXPECT_EQ(s.reacq_pending, 0u);
+}
+
+// A restart resumes from the saved snapshot: the corners that joined the lattice after the rest
+// pose keep their grid coordinates (identities) and tracking goes on from the last positions.
+TEST(Tracker, ResumesFromASnapshotWithTheCornersThatJoined) {
+    SceneConfig cfg;
+    cfg.scenario = Scenario::flexion;
+    cfg.seed = 3;
+    auto scene = SuitScene::create(cfg);
+    ASSERT_TRUE(scene.ok());
+    const StereoCalibration& calib = scene->calibration();
+    // The rest pose with the 12 corners farthest right in the left view covered in both views:
+    // they are not in the rest model, and join the lattice once uncovered.
+    auto gt0 = scene->ground_truth(0);
+    std::vector<cv::Point3d> pos0;
+    for (const auto& g : gt0)
+        pos0.push_back(g.pos_mm);
+    std::vector<cv::Point2d> left_px;
+    project_points(calib, 0, pos0, left_px);
+    std::vector<size_t> order(pos0.size());
+    for (size_t i = 0; i < order.size(); ++i)
+        order[i] = i;
+    std::sort(order.begin(), order.end(),
+              [&](size_t a, size_t b) { return left_px[a].x > left_px[b].x; });
+    std::vector<cv::Point3d> covered;
+    for (size_t k = 0; k < 12 && k < order.size(); ++k)
+        covered.push_back(pos0[order[k]]);
+    cv::Mat img[2];
+    for (int v = 0; v < 2; ++v) {
+        scene->render(v, 0, 0, img[v]);
+        std::vector<cv::Point2d> px;
+        project_points(calib, v, covered, px);
+        std::vector<cv::Point2f> pf(px.begin(), px.end());
+        cv::Rect r = cv::boundingRect(pf);
+        r = cv::Rect(r.x - 14, r.y - 14, r.width + 28, r.height + 28);
+        img[v](r & cv::Rect(0, 0, img[v].cols, img[v].rows)).setTo(cv::Scalar(128));
+    }
+    auto rest = rest_model_from_images(img[0], img[1], calib, 20, {}, {});
+    ASSERT_TRUE(rest.ok()) << rest.error().message;
+    const size_t rest_n = rest->topology->vertex_count();
+
+    auto a = Tracker::create(*rest, calib, {});
+    ASSERT_TRUE(a.ok());
+    MeshFrame mesh;
+    constexpr int kCut = 30, kFrames = 60;
+    ASSERT_TRUE((*a)->track(img[0], img[1], 0, 0, mesh).ok());
+    for (int f = 1; f <= kCut; ++f) {
+        const int64_t t = int64_t(f) * 1'000'000'000LL / 60;
+        for (int v = 0; v < 2; ++v)
+            scene->render(v, t, uint64_t(f), img[v]);
+        ASSERT_TRUE((*a)->track(img[0], img[1], uint64_t(f), t, mesh).ok());
+    }
+    const size_t joined_n = mesh.pos_mm.size();
+    std::printf("snapshot: rest %zu vertices, %zu after %d frames\n", rest_n, joined_n, kCut);
+    ASSERT_GT(joined_n, rest_n) << "no corner joined the lattice: the test shows nothing";
+
+    test::TempDir dir("skincap_snapshot");
+    const auto file = dir.path() / "tracker_state.yml";
+    ASSERT_TRUE(save_tracker_snapshot(file, (*a)->snapshot()).ok());
+    EXPECT_FALSE(std::filesystem::exists(file.string() + ".tmp"));
+    auto snap = load_tracker_snapshot(file);
+    ASSERT_TRUE(snap.ok()) << snap.error().message;
+    EXPECT_EQ(snap->frames, uint64_t(kCut + 1));
+    EXPECT_EQ(snap->vertex_count(), joined_n);
+
+    auto b = Tracker::create(*rest, calib, {});  // resumed from the snapshot
+    auto c = Tracker::create(*rest, calib, {});  // resumed from the rest model only
+    ASSERT_TRUE(b.ok() && c.ok());
+    ASSERT_TRUE((*b)->restore(*snap).ok());
+    EXPECT_FALSE((*b)->restore(*snap).ok());  // only into a fresh tracker
+    Scorer scorer;
+    MeshFrame mb, mc;
+    size_t c_first_n = 0;
+    for (int f = kCut + 1; f <= kFrames; ++f) {
+        const int64_t t = int64_t(f) * 1'000'000'000LL / 60;
+        for (int v = 0; v < 2; ++v)
+            scene->render(v, t, uint64_t(f), img[v]);
+        ASSERT_TRUE((*b)->track(img[0], img[1], uint64_t(f), t, mb).ok());
+        ASSERT_TRUE((*c)->track(img[0], img[1], uint64_t(f), t, mc).ok());
+        if (f == kCut + 1) {
+            // The first frame after the restart already has every corner that had joined.
+            EXPECT_EQ(mb.pos_mm.size(), joined_n);
+            c_first_n = mc.pos_mm.size();
+            ASSERT_TRUE(scorer.begin(mb, scene->ground_truth(t)).ok());
+        } else {
+            scorer.add(mb, scene->ground_truth(t));
+        }
+    }
+    const ScoreSummary& s = scorer.summary();
+    std::printf(
+        "resumed: %llu frames, state-0 RMSE %.4f mm, coverage %.4f, identity errors %llu; "
+        "a tracker resumed from the rest model alone starts with %zu vertices\n",
+        (unsigned long long)s.frames, s.state[0].rmse_mm, s.coverage(),
+        (unsigned long long)s.identity_errors, c_first_n);
+    EXPECT_EQ(s.identity_errors, 0u);
+    EXPECT_LE(s.state[0].rmse_mm, 0.3);
+    EXPECT_GE(s.coverage(), 0.95);
+    EXPECT_LT(c_first_n, joined_n);
+
+    // Refusals: another rest model's snapshot, inconsistent arrays, a damaged file.
+    auto other = *snap;
+    other.grid_uv[0].x += 1000;
+    auto d = Tracker::create(*rest, calib, {});
+    EXPECT_FALSE((*d)->restore(other).ok());
+    other = *snap;
+    other.state.pop_back();
+    EXPECT_FALSE((*d)->restore(other).ok());
+    {
+        std::ofstream out(file);
+        out << "%YAML:1.0\nskincap_tracker_state_version: 1\nframes: 3\n";
+    }
+    auto bad = load_tracker_snapshot(file);
+    ASSERT_FALSE(bad.ok());
+    EXPECT_NE(bad.error().message.find("grid_uv"), std::string::npos) << bad.error().message;
+    EXPECT_NE(bad.error().message.find(file.string()), std::string::npos);
+}
+
+// The rest pose of the default scene and its rest model.
+class TrackerAtRest : public ::testing::Test {
+  protected:
+    void SetUp() override {
+        auto scene = SuitScene::create(SceneConfig{});
+        ASSERT_TRUE(scene.ok());
+        calib_ = scene->calibration();
+        scene->render(0, 0, 0, left_);
+        scene->render(1, 0, 0, right_);
+        auto rest = rest_model_from_images(left_, right_, calib_, 20, {}, {});
+        ASSERT_TRUE(rest.ok());
+        rest_ = std::move(*rest);
+    }
+    StereoCalibration calib_;
+    cv::Mat left_, right_;
+    RestModel rest_;
+};
+
+TEST_F(TrackerAtRest, ResumesFromASavedRestModel) {
+    const auto file = std::filesystem::temp_directory_path() / "skincap-tracker-rest.yml";
+    ASSERT_TRUE(save_rest_model(file, rest_).ok());
+    auto loaded = load_rest_model(file);
+    std::filesystem::remove(file);
+    ASSERT_TRUE(loaded.ok());
+    auto a = Tracker::create(rest_, calib_, {});
+    auto b = Tracker::create(*loaded, calib_, {});
+    MeshFrame fa, fb;
+    ASSERT_TRUE((*a)->track(left_, right_, 0, 0, fa).ok());
+    ASSERT_TRUE((*b)->track(left_, right_, 0, 0, fb).ok());
+    EXPECT_EQ(fa.pos_mm, fb.pos_mm);
+    EXPECT_EQ(fa.state, fb.state);
+}
+
+TEST_F(TrackerAtRest, RejectsBadInput) {
+    auto t = Tracker::create(rest_, calib_, {});
+    MeshFrame f;
+    const cv::Mat small(100, 100, CV_8UC1, cv::Scalar(128));
+    auto s = (*t)->track(small, right_, 5, 0, f);
+    ASSERT_FALSE(s.ok());
+    EXPECT_NE(s.error().message.find("frame 5"), std::string::npos);
+    // A blank rest pose has no fabric.
+    const cv::Mat blank(left_.size(), CV_8UC1, cv::Scalar(128));
+    auto none = rest_model_from_images(blank, blank, calib_, 20, {}, {});
+    ASSERT_FALSE(none.ok());
+    EXPECT_NE(none.error().message.find("no fabric"), std::string::npos) << none.error().message;
+}
+
+}  // namespace
+}  // namespace skincap::core
+
+namespace skincap::core {
+namespace {
+
+// Gross errors injected into the fixes before triangulation, on a bulging arm: false matches (one
+// view's fix moved onto the diagonal neighbour, a corner of the same kind) and trackers latched
+// onto an occluder's edge (one view's fix moved 4 to 12 px). Flagged: not reported in state 0 in
+// that frame, or reported within 1 mm of the truth (the error did not reach the mesh).
+TEST(Tracker, ValidityCriterionFlagsGrossErrors) {
+    SceneConfig cfg;
+    cfg.scenario = Scenario::bulge;
+    cfg.seed = 3;
+    auto scene = SuitScene::create(cfg);
+    ASSERT_TRUE(scene.ok());
+    cv::Mat left, right;
+    scene->render(0, 0, 0, left);
+    scene->render(1, 0, 0, right);
+    auto rest = rest_model_from_images(left, right, scene->calibration(), 20, {}, {});
+    ASSERT_TRUE(rest.ok());
+    const auto topo = rest->topology;
+    std::mt19937_64 rng(17);
+    struct Injected {
+        uint64_t frame;
+        size_t vertex;
+    };
+    std::vector<Injected> injected;
+    TrackerParams prm;
+    prm.fault_injection = [&](uint64_t frame, int view, std::vector<XCornerFix>& fixes) {
+        if (frame < 2 || view != int(frame % 2))
+            return;
+        for (int k = 0; k < 4; ++k) {
+            const size_t i = std::uniform_int_distribution<size_t>(0, fixes.size() - 1)(rng);
+            if (!fixes[i].found)
+                continue;
+            if (k % 2 == 0) {
+                const int32_t a = topo->neighbours[i][0];
+                const int32_t d = a >= 0 ? topo->neighbours[size_t(a)][1] : -1;
+                if (d < 0 || !fixes[size_t(d)].found)
+                    continue;
+                fixes[i].corner.position_px = fixes[size_t(d)].corner.position_px;
+            } else {
+                const double r = std::uniform_real_distribution<double>(4, 12)(rng);
+                const double t = std::uniform_real_distribution<double>(0, 6.2832)(rng);
+                fixes[i].corner.position_px +=
+                    cv::Point2f(float(r * std::cos(t)), float(r * std::sin(t)));
+            }
+            injected.push_back({frame, i});
+        }
+    };
+    auto tracker = Tracker::create(*rest, scene->calibration(), prm);
+    ASSERT_TRUE(tracker.ok());
+    Scorer scorer;
+    MeshFrame mesh;
+    size_t flagged = 0, total = 0;
+    for (int f = 0; f < 60; ++f) {
+        const int64_t t = int64_t(f) * 1'000'000'000LL / 60;
+        if (f > 0) {
+            scene->render(0, t, uint64_t(f), left);
+            scene->render(1, t, uint64_t(f), right);
+        }
+        const size_t before = injected.size();
+        ASSERT_TRUE((*tracker)->track(left, right, uint64_t(f), t, mesh).ok());
+        const auto gt = scene->ground_truth(t);
+        if (f == 0) {
+            ASSERT_TRUE(scorer.begin(mesh, gt).ok());
+            continue;
+        }
+        std::map<std::pair<int, int>, cv::Point3d> truth;
+        for (const auto& g : gt)
+            truth[{g.u, g.v}] = g.pos_mm;
+        for (size_t q = before; q < injected.size(); ++q) {
+            const size_t i = injected[q].vertex;
+            const cv::Point2i tuv = scorer.to_truth(mesh.topology->grid_uv[i]);
+            auto it = truth.find({tuv.x, tuv.y});
+            if (it == truth.end())
+                continue;
+            ++total;
+            flagged += mesh.state[i] != VertexState::triangulated ||
+                       cv::norm(cv::Point3d(mesh.pos_mm[i]) - it->second) < 1.0;
+        }
+    }
+    std::printf("gross errors injected %zu, flagged %zu (%.2f %%)\n", total, flagged,
+                total ? 100.0 * double(flagged) / double(total) : 0.0);
+    ASSERT_GE(total, 100u);
+    EXPECT_GE(double(flagged), 0.99 * double(total));
+}
+
+}  // namespace
+}  // namespace skincap::core

@@ -1,0 +1,337 @@
+// X-corner detector, quick tests (also run under qemu-aarch64): the response is the ChESS formula,
+// input checks, local refinement from perturbed predictions, no detection on clutter, the sparse
+// response against the dense one, and a golden digest that must be the same bytes on x86-64 and
+// aarch64. The heavier accuracy suites (synthetic
+// boards, OpenCV's sample photos) are in test_xcorner_heavy.cpp.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <type_traits>
+#include <vector>
+
+#include "skincap/core/track/xcorner.hpp"
+#include "xcorner_test_support.hpp"
+
+namespace skincap::core {
+namespace {
+
+using namespace xtest;  // NOLINT(google-build-using-namespace)
+
+TEST(XCorner, NoFalsePositivesOnClutter) {
+    for (int radius : {5, 10}) {
+        for (uint64_t seed : {11u, 12u}) {
+            const cv::Mat img = clutter_image(seed);
+            XCornerParams p;
+            p.ring_radius_px = radius;
+            std::vector<XCorner> det;
+            ASSERT_TRUE(detect_xcorners(img, p, det).ok());
+            std::printf("clutter seed %d radius %d: %zu detections\n", static_cast<int>(seed),
+                        radius, det.size());
+            for (const XCorner& c : det)
+                std::printf("  at (%.2f, %.2f) response %d contrast %d\n", c.position_px.x,
+                            c.position_px.y, c.response, c.contrast);
+            EXPECT_TRUE(det.empty());
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The response map is the paper's formula, pixel for pixel.
+TEST(XCorner, ResponseIsChessFormula) {
+    cv::Mat img(60, 70, CV_8UC1);
+    uint64_t s = 5;
+    for (int y = 0; y < img.rows; ++y)
+        for (int x = 0; x < img.cols; ++x)
+            img.at<uint8_t>(y, x) = static_cast<uint8_t>(splitmix64(s) & 255);
+    for (int radius : {5, 10}) {
+        cv::Mat r;
+        ASSERT_TRUE(xcorner_response_map(img, radius, r).ok());
+        const int d5[16][2] = {{5, 0},  {5, 2},  {3, 3},  {2, 5},   {0, 5},   {-2, 5},
+                               {-3, 3}, {-5, 2}, {-5, 0}, {-5, -2}, {-3, -3}, {-2, -5},
+                               {0, -5}, {2, -5}, {3, -3}, {5, -2}};
+        const int d10[16][2] = {{10, 0},  {9, 4},  {7, 7},   {4, 9},   {0, 10},  {-4, 9},
+                                {-7, 7},  {-9, 4}, {-10, 0}, {-9, -4}, {-7, -7}, {-4, -9},
+                                {0, -10}, {4, -9}, {7, -7},  {9, -4}};
+        const auto& d = radius == 5 ? d5 : d10;
+        for (int y = radius + 1; y < img.rows - radius - 1; ++y)
+            for (int x = radius + 1; x < img.cols - radius - 1; ++x) {
+                double I[16], ring = 0;
+                for (int n = 0; n < 16; ++n) {
+                    I[n] = img.at<uint8_t>(y + d[n][1], x + d[n][0]);
+                    ring += I[n];
+                }
+                double sr = 0, dr = 0;
+                for (int n = 0; n < 4; ++n)
+                    sr += std::fabs(I[n] + I[n + 8] - I[n + 4] - I[n + 12]);
+                for (int n = 0; n < 8; ++n)
+                    dr += std::fabs(I[n] - I[n + 8]);
+                const double local =
+                    (img.at<uint8_t>(y, x) + img.at<uint8_t>(y, x - 1) + img.at<uint8_t>(y, x + 1) +
+                     img.at<uint8_t>(y - 1, x) + img.at<uint8_t>(y + 1, x)) /
+                    5.0;
+                const double R = sr - dr - 16 * std::fabs(ring / 16 - local);
+                ASSERT_NEAR(r.at<int16_t>(y, x), 5 * R, 1e-6) << x << "," << y << " r" << radius;
+            }
+    }
+}
+
+TEST(XCorner, RejectsBadInput) {
+    std::vector<XCorner> det;
+    EXPECT_FALSE(detect_xcorners(cv::Mat(), XCornerParams{}, det).ok());
+    EXPECT_FALSE(detect_xcorners(cv::Mat(100, 100, CV_8UC3), XCornerParams{}, det).ok());
+    XCornerParams p;
+    p.ring_radius_px = 7;
+    EXPECT_FALSE(detect_xcorners(cv::Mat(100, 100, CV_8UC1, cv::Scalar(0)), p, det).ok());
+    EXPECT_FALSE(validate_xcorner_params(p).ok());
+    p = XCornerParams{};
+    p.refine_radius_px = 9;
+    EXPECT_FALSE(validate_xcorner_params(p).ok());
+    std::vector<XCornerFix> fx;
+    EXPECT_FALSE(refine_xcorners(cv::Mat(100, 100, CV_16UC1), {}, 3, fx).ok());
+    EXPECT_FALSE(refine_xcorners(cv::Mat(100, 100, CV_8UC1), {}, -1, fx).ok());
+    // Tiny images are fine, just cornerless.
+    EXPECT_TRUE(detect_xcorners(cv::Mat(8, 8, CV_8UC1, cv::Scalar(0)), XCornerParams{}, det).ok());
+    EXPECT_TRUE(det.empty());
+}
+
+// ---------------------------------------------------------------------------------------------
+// Local refinement: predictions up to 3 px off converge onto the corner (and onto exactly what
+// full detection reports); flat areas and edges report not found.
+TEST(XCorner, RefineConvergesFromPerturbedPredictions) {
+    const cv::Size size(640, 480);
+    Board b;
+    b.nx = 26;
+    b.ny = 20;
+    b.H = board_homography(size, b.nx, b.ny, 30, 23, 30);
+    const cv::Mat img = finish(render_board(size, b, 8), 0.8, 2, 7);
+    std::vector<XCorner> det;
+    ASSERT_TRUE(detect_xcorners(img, XCornerParams{}, det).ok());
+    const Truth t = interior_corners(b, size, 20);
+    std::vector<cv::Point2f> pred;
+    std::vector<int> which;
+    uint64_t s = 3;
+    const int offs[][2] = {{3, 3}, {-3, 3}, {3, -3}, {-3, -3}, {3, 0}, {0, -3}, {0, 0}};
+    for (size_t k = 0; k < t.corners.size(); ++k) {
+        for (const auto& o : offs) {
+            pred.emplace_back(static_cast<float>(t.corners[k].x + o[0]),
+                              static_cast<float>(t.corners[k].y + o[1]));
+            which.push_back(static_cast<int>(k));
+        }
+        const float rx = static_cast<float>(uniform01(s) * 6 - 3);
+        const float ry = static_cast<float>(uniform01(s) * 6 - 3);
+        pred.emplace_back(static_cast<float>(t.corners[k].x) + rx,
+                          static_cast<float>(t.corners[k].y) + ry);
+        which.push_back(static_cast<int>(k));
+    }
+    std::vector<XCornerFix> fx;
+    ASSERT_TRUE(refine_xcorners(img, pred, 4, fx).ok());
+    ASSERT_EQ(fx.size(), pred.size());
+    int found = 0, same = 0;
+    double sum = 0, mx = 0;
+    for (size_t i = 0; i < fx.size(); ++i) {
+        if (!fx[i].found)
+            continue;
+        ++found;
+        const cv::Point2d q = t.corners[which[i]];
+        const double e =
+            std::hypot(fx[i].corner.position_px.x - q.x, fx[i].corner.position_px.y - q.y);
+        sum += e;
+        mx = std::max(mx, e);
+        const int d = nearest(det, q, 1.5, nullptr);
+        if (d >= 0 && det[d].x_q8 == fx[i].corner.x_q8 && det[d].y_q8 == fx[i].corner.y_q8)
+            ++same;
+    }
+    std::printf(
+        "refine: %d of %zu predictions found, error mean %.4f max %.4f px, %d identical "
+        "to detection\n",
+        found, pred.size(), sum / std::max(1, found), mx, same);
+    EXPECT_EQ(found, static_cast<int>(pred.size()));
+    EXPECT_LT(sum / found, 0.1);
+    EXPECT_LT(mx, 0.3);
+    EXPECT_EQ(same, found);
+
+    // Not found: centres of squares (flat), midpoints of edges, the plain margin, the border, NaN.
+    std::vector<cv::Point2f> bad;
+    for (int j = 3; j < 15; j += 3)
+        for (int i = 3; i < 20; i += 4) {
+            bad.emplace_back(cv::Point2f(apply(b.H, i + 0.5, j + 0.5)));  // flat, light or dark
+            bad.emplace_back(cv::Point2f(apply(b.H, i + 0.5, j)));        // on an edge
+            bad.emplace_back(cv::Point2f(apply(b.H, i, j + 0.5)));        // on the other edge
+        }
+    bad.emplace_back(3.f, 3.f);
+    bad.emplace_back(std::nanf(""), 10.f);
+    ASSERT_TRUE(refine_xcorners(img, bad, 4, fx).ok());
+    for (size_t i = 0; i < bad.size(); ++i)
+        EXPECT_FALSE(fx[i].found) << "prediction " << bad[i] << " " << fx[i].corner.position_px;
+    EXPECT_EQ(fx[bad.size() - 1].reason, XCornerReject::outside_image);
+    for (uint8_t v : {0, 255, 128}) {
+        const cv::Mat plain(240, 320, CV_8UC1, cv::Scalar(v));
+        ASSERT_TRUE(refine_xcorners(plain, {{100.f, 100.f}, {160.3f, 120.7f}}, 4, fx).ok());
+        EXPECT_FALSE(fx[0].found);
+        EXPECT_FALSE(fx[1].found);
+        EXPECT_EQ(fx[0].reason, XCornerReject::low_response);
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The sparse response (every other row in full, the rows between only near strong blocks) finds
+// exactly what the dense one does.
+TEST(XCorner, SparseResponseMatchesDense) {
+    const cv::Size size(480, 360);
+    Board b;
+    b.nx = 22;
+    b.ny = 18;
+    b.H = board_homography(size, b.nx, b.ny, 26, 31, 40);
+    const cv::Mat board = finish(render_board(size, b, 8), 0.9, 2, 21);
+    const cv::Mat clutter = clutter_image(31);
+    for (const cv::Mat* img : {&board, &clutter}) {
+        for (int radius : {5, 10}) {
+            XCornerParams p;
+            p.ring_radius_px = radius;
+            std::vector<XCorner> sparse, dense;
+            ASSERT_TRUE(detect_xcorners(*img, p, sparse).ok());
+            p.dense_response = true;
+            ASSERT_TRUE(detect_xcorners(*img, p, dense).ok());
+            ASSERT_EQ(sparse.size(), dense.size()) << "radius " << radius;
+            for (size_t i = 0; i < sparse.size(); ++i) {
+                EXPECT_EQ(sparse[i].x_q8, dense[i].x_q8);
+                EXPECT_EQ(sparse[i].y_q8, dense[i].y_q8);
+                EXPECT_EQ(sparse[i].response, dense[i].response);
+            }
+            if (img == &board) {
+                EXPECT_GT(sparse.size(), 150u);
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Golden output. The input is made with integers only (an affine board supersampled 4x4 with
+// fixed-point coordinates, a binomial blur, splitmix64 noise, a patch of clutter), so it is the
+// same bytes on every machine; detection and refinement must then give the same bytes too. The
+// same test binary runs natively and, cross-compiled, under qemu-aarch64: both must match the
+// digests below.
+uint64_t fnv1a(uint64_t h, const void* data, size_t n) {
+    const auto* p = static_cast<const uint8_t*>(data);
+    for (size_t i = 0; i < n; ++i) {
+        h ^= p[i];
+        h *= 0x100000001b3ull;
+    }
+    return h;
+}
+template <class T>
+uint64_t fnv1a(uint64_t h, T v) {
+    static_assert(std::is_integral_v<T>);
+    uint8_t b[sizeof(T)];
+    for (size_t i = 0; i < sizeof(T); ++i)  // little-endian bytes, whatever the machine
+        b[i] = static_cast<uint8_t>(static_cast<uint64_t>(v) >> (8 * i));
+    return fnv1a(h, b, sizeof b);
+}
+constexpr uint64_t kFnvBasis = 0xcbf29ce484222325ull;
+
+cv::Mat golden_input() {
+    const int W = 320, H = 240;
+    // Board coordinates u, v in 1/2^20 squares of the supersample position (8 x, 8 y) in 1/8 px:
+    // about 19 px squares, rotated ~21 deg, sheared (a foreshortened look).
+    const int64_t au = 6200, bu = 2400, cu = -3953000;  // board centre (6, 5) at pixel (160, 120)
+    const int64_t av = -2900, bv = 6500, cv0 = 2716000;
+    cv::Mat img(H, W, CV_8UC1);
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            int light = 0;
+            for (int j = 0; j < 4; ++j)
+                for (int i = 0; i < 4; ++i) {
+                    const int64_t sx = 8 * x + 2 * i - 3, sy = 8 * y + 2 * j - 3;
+                    const int64_t u = au * sx + bu * sy + cu, v = av * sx + bv * sy + cv0;
+                    const int64_t iu = u >> 20, iv = v >> 20;
+                    const bool on_board = iu >= 0 && iu < 12 && iv >= 0 && iv < 10;
+                    light += (!on_board || ((iu + iv) & 1) == 0) ? 1 : 0;
+                }
+            img.at<uint8_t>(y, x) = static_cast<uint8_t>(35 + (180 * light + 8) / 16);
+        }
+    // Clutter: a dark bar, a T-junction and a grey block in the top-left corner.
+    for (int y = 4; y < 60; ++y)
+        for (int x = 4; x < 90; ++x) {
+            uint8_t v = 215;
+            if (y >= 30 && x < 45)
+                v = 40;
+            else if (y >= 30)
+                v = 120;
+            if (x >= 60 && x < 66 && y < 28)
+                v = 30;
+            img.at<uint8_t>(y, x) = v;
+        }
+    // Binomial 3x3 blur (rounded) and uniform noise in [-4, 4].
+    cv::Mat out = img.clone();
+    uint64_t s = 2024;
+    for (int y = 1; y < H - 1; ++y)
+        for (int x = 1; x < W - 1; ++x) {
+            int acc = 0;
+            for (int j = -1; j <= 1; ++j)
+                for (int i = -1; i <= 1; ++i)
+                    acc += (2 - std::abs(i)) * (2 - std::abs(j)) * img.at<uint8_t>(y + j, x + i);
+            const int v = (acc + 8) / 16 + static_cast<int>(splitmix64(s) % 9) - 4;
+            out.at<uint8_t>(y, x) = static_cast<uint8_t>(std::clamp(v, 0, 255));
+        }
+    return out;
+}
+
+uint64_t digest(uint64_t h, const XCorner& c) {
+    h = fnv1a(h, c.x_q8);
+    h = fnv1a(h, c.y_q8);
+    h = fnv1a(h, c.response);
+    h = fnv1a(h, c.contrast);
+    h = fnv1a(h, c.axis_angle[0]);
+    h = fnv1a(h, c.axis_angle[1]);
+    h = fnv1a(h, c.bright_angle);
+    return fnv1a(h, c.polarity);
+}
+
+TEST(XCorner, GoldenDigestBitIdentical) {
+    const cv::Mat img = golden_input();
+    uint64_t h_in = kFnvBasis;
+    for (int y = 0; y < img.rows; ++y)
+        h_in = fnv1a(h_in, img.ptr<uint8_t>(y), static_cast<size_t>(img.cols));
+
+    std::vector<XCorner> det;
+    ASSERT_TRUE(detect_xcorners(img, XCornerParams{}, det).ok());
+    uint64_t h_det = fnv1a(kFnvBasis, static_cast<uint32_t>(det.size()));
+    for (const XCorner& c : det)
+        h_det = digest(h_det, c);
+
+    // Refinement from the detections moved by up to +-3 px (exact eighths), plus flat places.
+    std::vector<cv::Point2f> pred;
+    uint64_t s = 77;
+    for (const XCorner& c : det) {
+        const float dx = static_cast<float>(static_cast<int>(splitmix64(s) % 49) - 24) / 8.f;
+        const float dy = static_cast<float>(static_cast<int>(splitmix64(s) % 49) - 24) / 8.f;
+        pred.emplace_back(c.position_px.x + dx, c.position_px.y + dy);
+    }
+    pred.emplace_back(20.f, 20.f);
+    pred.emplace_back(300.f, 220.f);
+    std::vector<XCornerFix> fix;
+    ASSERT_TRUE(refine_xcorners(img, pred, 4, fix).ok());
+    uint64_t h_fix = fnv1a(kFnvBasis, static_cast<uint32_t>(fix.size()));
+    int found = 0;
+    for (const XCornerFix& f : fix) {
+        found += f.found ? 1 : 0;
+        h_fix = fnv1a(h_fix, static_cast<uint8_t>(f.found));
+        h_fix = fnv1a(h_fix, static_cast<uint8_t>(f.reason));
+        h_fix = digest(h_fix, f.corner);
+    }
+    std::printf("golden: input %016llx, %zu detections %016llx, %d of %zu refined %016llx\n",
+                static_cast<unsigned long long>(h_in), det.size(),
+                static_cast<unsigned long long>(h_det), found, fix.size(),
+                static_cast<unsigned long long>(h_fix));
+    EXPECT_GE(det.size(), 80u);
+    EXPECT_GE(found, static_cast<int>(det.size()) - 2);
+    EXPECT_EQ(h_in, 0xd70e8f1774be2106ull);
+    EXPECT_EQ(h_det, 0x1c31215a2163f7b6ull);
+    EXPECT_EQ(h_fix, 0x22bd56f8880d7c9full);
+}
+
+}  // namespace
+}  // namespace skincap::core
