@@ -180,9 +180,19 @@ struct Tracker::Impl {
             out[i] = cv::Point2f(proj[i]);
     }
 
-    void extend(const cv::Mat* img[2]);
+    // The stages of Tracker::track, in order.
+    Status check_images(const cv::Mat* img[2], uint64_t frame_index) const;
+    void predict();
+    Status refine(const cv::Mat* img[2], uint64_t frame_index);
     void predict_view(int v, int& radius);
     void retry_view(int v, const cv::Mat& img);
+    void triangulate();
+    void validate();
+    void occlusion();
+    void update_state();
+    void extend(const cv::Mat* img[2]);
+    void keep_images(const cv::Mat* img[2]);
+    void report(uint64_t frame_index, int64_t capture_ns, size_t n, MeshFrame& out) const;
 };
 
 // Prediction per corner: its 2D constant velocity where it was found in the last two frames; the
@@ -406,245 +416,305 @@ Result<std::unique_ptr<Tracker>> Tracker::create(const RestModel& rest,
     return std::unique_ptr<Tracker>(new Tracker(std::move(m)));
 }
 
+namespace {
+
+// Times the stages of one frame into stage_ns, each from the end of the one before.
+class StageTimer {
+  public:
+    StageTimer(StageClock* clock, std::array<int64_t, kTrackStages>* stage_ns)
+        : clock_(clock), stage_ns_(stage_ns), t_prev_(clock ? clock->now_ns() : 0) {
+        if (stage_ns_)
+            stage_ns_->fill(0);
+    }
+    void lap(TrackStage s) {
+        if (!clock_ || !stage_ns_)
+            return;
+        const int64_t t = clock_->now_ns();
+        (*stage_ns_)[size_t(s)] = t - t_prev_;
+        t_prev_ = t;
+    }
+
+  private:
+    StageClock* clock_;
+    std::array<int64_t, kTrackStages>* stage_ns_;
+    int64_t t_prev_;
+};
+
+}  // namespace
+
 Status Tracker::track(const cv::Mat& left, const cv::Mat& right, uint64_t frame_index,
                       int64_t capture_ns, MeshFrame& out, StageClock* clock,
                       std::array<int64_t, kTrackStages>* stage_ns) {
     Impl& m = *impl_;
     const cv::Mat* img[2] = {&left, &right};
+    if (auto s = m.check_images(img, frame_index); !s)
+        return s.error();
+    StageTimer timer(clock, stage_ns);
+    const size_t n = m.topo->vertex_count();  // before the lattice grows this frame
+
+    m.predict();
+    if (auto s = m.refine(img, frame_index); !s)
+        return s.error();
+    timer.lap(TrackStage::refine);
+    m.triangulate();
+    timer.lap(TrackStage::triangulate);
+    m.validate();
+    timer.lap(TrackStage::validate);
+    m.occlusion();
+    timer.lap(TrackStage::occlusion);
+    m.update_state();
+    if (m.prm.extend_lattice && m.frames > 0)
+        m.extend(img);
+    timer.lap(TrackStage::extend);
+    m.keep_images(img);
+    ++m.frames;
+    m.report(frame_index, capture_ns, n, out);
+    return {};
+}
+
+Status Tracker::Impl::check_images(const cv::Mat* img[2], uint64_t frame_index) const {
     for (int v = 0; v < 2; ++v) {
-        if (img[v]->type() != CV_8UC1 || img[v]->size() != m.calib.image_size) {
+        if (img[v]->type() != CV_8UC1 || img[v]->size() != calib.image_size) {
             return make_error(Errc::invalid_argument,
                               std::string(v == 0 ? "left" : "right") + " image of frame " +
                                   std::to_string(frame_index) +
                                   " is not 8-bit grey of the calibration's size");
         }
     }
-    int64_t t_prev = clock ? clock->now_ns() : 0;
-    auto lap = [&](TrackStage s) {
-        if (!clock || !stage_ns)
-            return;
-        const int64_t t = clock->now_ns();
-        (*stage_ns)[size_t(s)] = t - t_prev;
-        t_prev = t;
-    };
-    if (stage_ns)
-        stage_ns->fill(0);
+    return {};
+}
 
-    const size_t n = m.topo->vertex_count();
-    // 1. Predict each corner in each view and find it again on its X-corner.
-    m.Xp.resize(n);
+// 1a. Each corner's 3D prediction: constant velocity where it has a motion, else where it was.
+void Tracker::Impl::predict() {
+    const size_t n = topo->vertex_count();
+    Xp.resize(n);
     for (size_t i = 0; i < n; ++i)
-        m.Xp[i] = m.has2[i] ? m.X1[i] + (m.X1[i] - m.X2[i]) : m.X1[i];
+        Xp[i] = has2[i] ? X1[i] + (X1[i] - X2[i]) : X1[i];
+}
+
+// 1b. Predict each corner in each view and find it again on its X-corner.
+Status Tracker::Impl::refine(const cv::Mat* img[2], uint64_t frame_index) {
     for (int v = 0; v < 2; ++v) {
-        int radius = m.prm.min_search_radius_px;
-        m.predict_view(v, radius);
-        if (auto s = refine_xcorners(*img[v], m.pred[size_t(v)], radius, m.fixes[size_t(v)],
-                                     m.prm.xcorner);
+        int radius = prm.min_search_radius_px;
+        predict_view(v, radius);
+        if (auto s =
+                refine_xcorners(*img[v], pred[size_t(v)], radius, fixes[size_t(v)], prm.xcorner);
             !s)
             return s.error();
-        m.retry_view(v, *img[v]);
-        if (m.prm.fault_injection)
-            m.prm.fault_injection(frame_index, v, m.fixes[size_t(v)]);
+        retry_view(v, *img[v]);
+        if (prm.fault_injection)
+            prm.fault_injection(frame_index, v, fixes[size_t(v)]);
     }
-    lap(TrackStage::refine);
+    return {};
+}
 
-    const MeshTopology& T0 = *m.topo;
-    // 2. Triangulate the corners found in both views (right polarity, epipolar consistent).
-    m.tri.assign(n, 0);
-    m.Xt.resize(n);
+// 2. Triangulate the corners found in both views (right polarity, epipolar consistent).
+void Tracker::Impl::triangulate() {
+    const MeshTopology& T = *topo;
+    const size_t n = T.vertex_count();
+    tri.assign(n, 0);
+    Xt.resize(n);
     for (int v = 0; v < 2; ++v) {
-        auto& nm = m.norm[size_t(v)];
+        auto& nm = norm[size_t(v)];
         nm.resize(n);
         for (size_t i = 0; i < n; ++i) {
-            const XCornerFix& f = m.fixes[size_t(v)][i];
-            const bool ok = m.kind_ok(v, i, f);
+            const XCornerFix& f = fixes[size_t(v)][i];
+            const bool ok = kind_ok(v, i, f);
             if (ok)
-                m.bright[size_t(v)][i] = f.corner.bright_angle;
-            m.found_old[size_t(v)][i] = m.found[size_t(v)][i];
-            m.px_old[size_t(v)][i] = m.px[size_t(v)][i];
-            m.found[size_t(v)][i] = ok;
-            m.px[size_t(v)][i] = ok ? f.corner.position_px : m.pred[size_t(v)][i];
-            nm[i] = cv::Point2d(m.px[size_t(v)][i]);
+                bright[size_t(v)][i] = f.corner.bright_angle;
+            found_old[size_t(v)][i] = found[size_t(v)][i];
+            px_old[size_t(v)][i] = px[size_t(v)][i];
+            found[size_t(v)][i] = ok;
+            px[size_t(v)][i] = ok ? f.corner.position_px : pred[size_t(v)][i];
+            nm[i] = cv::Point2d(px[size_t(v)][i]);
         }
-        normalize_points(m.calib, v, nm);
-        const auto& f = m.found[size_t(v)];
-        const auto& p = m.px[size_t(v)];
+        normalize_points(calib, v, nm);
+        const auto& f = found[size_t(v)];
+        const auto& p = px[size_t(v)];
         for (size_t i = 0; i < n; ++i) {
             if (!f[i])
                 continue;
             for (int k = 0; k < 4; ++k) {
-                const int32_t j = T0.neighbours[i][size_t(k)];
+                const int32_t j = T.neighbours[i][size_t(k)];
                 if (j < 0 || !f[size_t(j)])
                     continue;
-                m.offset[size_t(v)][i][size_t(k)] = p[i] - p[size_t(j)];
-                m.has_offset[size_t(v)][i][size_t(k)] = 1;
+                offset[size_t(v)][i][size_t(k)] = p[i] - p[size_t(j)];
+                has_offset[size_t(v)][i][size_t(k)] = 1;
             }
         }
     }
     for (size_t i = 0; i < n; ++i) {
-        if (!m.found[0][i] || !m.found[1][i])
+        if (!found[0][i] || !found[1][i])
             continue;
-        if (m.epipolar_px(m.norm[0][i], m.norm[1][i]) > m.prm.max_epipolar_px)
+        if (epipolar_px(norm[0][i], norm[1][i]) > prm.max_epipolar_px)
             continue;
-        const cv::Point2d x[2] = {m.norm[0][i], m.norm[1][i]};
+        const cv::Point2d x[2] = {norm[0][i], norm[1][i]};
         cv::Point3d X;
-        if (triangulate_dlt(m.nv, x, 2, X))
-            m.Xt[i] = X, m.tri[i] = 1;
+        if (triangulate_dlt(nv, x, 2, X))
+            Xt[i] = X, tri[i] = 1;
     }
-    lap(TrackStage::triangulate);
+}
 
-    // 3. Validity criterion (paper 6.2) on every edge between triangulated corners; a corner fails
-    //    when at least half of its edges fail (its neighbours, with one bad edge each, survive).
-    m.valid.assign(n, 0);
-    const MeshTopology& T = *m.topo;
+// 3. Validity criterion (paper 6.2) on every edge between triangulated corners; a corner fails
+//    when at least half of its edges fail (its neighbours, with one bad edge each, survive).
+void Tracker::Impl::validate() {
+    const MeshTopology& T = *topo;
+    const size_t n = T.vertex_count();
+    valid.assign(n, 0);
     for (size_t i = 0; i < n; ++i) {
-        if (!m.tri[i])
+        if (!tri[i])
             continue;
         int edges = 0, fails = 0;
         for (int k = 0; k < 4; ++k) {
             const int32_t j = T.neighbours[i][size_t(k)];
-            if (j < 0 || !m.tri[size_t(j)])
+            if (j < 0 || !tri[size_t(j)])
                 continue;
             // The +u/+v edge of i, or the +u/+v edge of j pointing back at i; only a recent length
             // says how much an edge may change.
             const size_t a = k < 2 ? i : size_t(j), e = size_t(k < 2 ? k : k - 2);
-            const float last = m.frames - m.last_len_frame[a][e] <= 2 ? m.last_len[a][e] : 0.f;
+            const float last = frames - last_len_frame[a][e] <= 2 ? last_len[a][e] : 0.f;
             ++edges;
-            if (!m.edge_ok(dist(m.Xt[i], m.Xt[size_t(j)]), last))
+            if (!edge_ok(dist(Xt[i], Xt[size_t(j)]), last))
                 ++fails;
         }
         // A corner none of whose neighbours could be checked keeps to its own motion.
         // And with a motion history, the corner must be near its prediction: a tracker that jumped
         // to another corner next to its only checked neighbour keeps that edge's length, not its
         // own path.
-        const double jump = dist(m.Xt[i], m.Xp[i]);
+        const double jump = dist(Xt[i], Xp[i]);
         // Without a motion history (just found again), its offsets to its neighbours must be the
         // ones it had: the local fabric turns slowly; a corner one diagonal off turns them by 90
         // deg.
         // An estimated corner (state 1 or 2 last frame) found again must be near its estimate,
         // which moved with the surface while it was hidden.
-        const bool followed = m.has2[i] || m.prev_state[i] == 1 || m.prev_state[i] == 2;
+        const bool followed = has2[i] || prev_state[i] == 1 || prev_state[i] == 2;
         if (!followed && edges > 0) {
             for (int k = 0; k < 4; ++k) {
                 const int32_t j = T.neighbours[i][size_t(k)];
-                if (j < 0 || !m.tri[size_t(j)] || !m.has_offset3[i][size_t(k)])
+                if (j < 0 || !tri[size_t(j)] || !has_offset3[i][size_t(k)])
                     continue;
-                const cv::Point3d off = m.Xt[i] - m.Xt[size_t(j)];
-                if (cv::norm(off - cv::Point3d(m.offset3[i][size_t(k)])) > 0.5 * m.mu)
+                const cv::Point3d off = Xt[i] - Xt[size_t(j)];
+                if (cv::norm(off - cv::Point3d(offset3[i][size_t(k)])) > 0.5 * mu)
                     ++fails;
             }
         }
         // A corner found again after it was estimated or lost continues the lattice's lines: the
         // fabric is smooth, so its edge to a neighbour turns little from the neighbour's next
         // edge on the same line (a tracker on the occluder's outline does not).
-        if (m.prev_state[i] != 0 && edges > 0) {
+        if (prev_state[i] != 0 && edges > 0) {
             for (int k = 0; k < 4; ++k) {
                 const int32_t j = T.neighbours[i][size_t(k)];
-                if (j < 0 || !m.tri[size_t(j)])
+                if (j < 0 || !tri[size_t(j)])
                     continue;
                 const int32_t jj = T.neighbours[size_t(j)][size_t(k)];
-                if (jj < 0 || !m.tri[size_t(jj)])
+                if (jj < 0 || !tri[size_t(jj)])
                     continue;
-                const cv::Point3d a = m.Xt[size_t(j)] - m.Xt[i];
-                const cv::Point3d b = m.Xt[size_t(jj)] - m.Xt[size_t(j)];
+                const cv::Point3d a = Xt[size_t(j)] - Xt[i];
+                const cv::Point3d b = Xt[size_t(jj)] - Xt[size_t(j)];
                 const double na = cv::norm(a), nb = cv::norm(b);
                 if (na <= 0 || nb <= 0 || a.dot(b) < std::cos(0.25 * CV_PI) * na * nb)
                     ++fails;
             }
         }
-        m.valid[i] = edges > 0 ? (2 * fails < edges && (!followed || jump < 0.5 * m.mu))
-                               : (m.has2[i] && jump < m.prm.max_edge_change_mm);
+        valid[i] = edges > 0 ? (2 * fails < edges && (!followed || jump < 0.5 * mu))
+                             : (has2[i] && jump < prm.max_edge_change_mm);
     }
-    lap(TrackStage::validate);
+}
 
-    // 4. Occlusions: corners that failed are estimated from one view or interpolated (paper 6.3,
-    //    6.4); the estimates guide the search in the next frame (6.5).
-    m.est.assign(n, 3);
-    m.Xe.resize(n);
+// 4. Occlusions: corners that failed are estimated from one view or interpolated (paper 6.3,
+//    6.4); the estimates guide the search in the next frame (6.5).
+void Tracker::Impl::occlusion() {
+    const MeshTopology& T = *topo;
+    const size_t n = T.vertex_count();
+    est.assign(n, 3);
+    Xe.resize(n);
     for (size_t i = 0; i < n; ++i) {
-        if (m.valid[i])
-            m.est[i] = 0, m.Xe[i] = m.Xt[i];
+        if (valid[i])
+            est[i] = 0, Xe[i] = Xt[i];
     }
-    m.newton_iterations = 0;
-    if (m.prm.estimate_occluded && m.frames > 0) {
-        m.estimate_occluded(T, n);
-        // Tracking guidance (6.5): where an estimated corner was not found, its image position is
-        // the estimate's projection, so the search resumes where the corner will reappear.
-        for (int v = 0; v < 2; ++v) {
-            m.guide_pts.clear();
-            m.guide_idx.clear();
-            for (size_t i = 0; i < n; ++i) {
-                if ((m.est[i] == 1 || m.est[i] == 2) && !m.found[size_t(v)][i])
-                    m.guide_pts.push_back(m.Xe[i]), m.guide_idx.push_back(i);
-            }
-            m.project(v, m.guide_pts, m.guide_at);
-            for (size_t q = 0; q < m.guide_idx.size(); ++q)
-                m.px[size_t(v)][m.guide_idx[q]] = m.guide_at[q];
+    newton_iterations = 0;
+    if (!prm.estimate_occluded || frames == 0)
+        return;
+    estimate_occluded(T, n);
+    // Tracking guidance (6.5): where an estimated corner was not found, its image position is
+    // the estimate's projection, so the search resumes where the corner will reappear.
+    for (int v = 0; v < 2; ++v) {
+        guide_pts.clear();
+        guide_idx.clear();
+        for (size_t i = 0; i < n; ++i) {
+            if ((est[i] == 1 || est[i] == 2) && !found[size_t(v)][i])
+                guide_pts.push_back(Xe[i]), guide_idx.push_back(i);
         }
+        project(v, guide_pts, guide_at);
+        for (size_t q = 0; q < guide_idx.size(); ++q)
+            px[size_t(v)][guide_idx[q]] = guide_at[q];
     }
+}
 
-    lap(TrackStage::occlusion);
-
-    // 5. Update the state. A lost corner keeps its last position and has no motion; an estimated
-    //    one moves with its estimate (its prediction for the next frame).
+// 5. Update the state. A lost corner keeps its last position and has no motion; an estimated
+//    one moves with its estimate (its prediction for the next frame).
+void Tracker::Impl::update_state() {
+    const MeshTopology& T = *topo;
+    const size_t n = T.vertex_count();
     for (size_t i = 0; i < n; ++i) {
-        if (m.est[i] <= 2) {
-            m.X2[i] = m.X1[i];
+        if (est[i] <= 2) {
+            X2[i] = X1[i];
             // Motion only from two measured positions: an estimate's noise, extrapolated, runs off.
-            m.has2[i] = m.est[i] == 0 && m.prev_state[i] == 0;
-            m.X1[i] = m.Xe[i];
-            m.has1[i] = 1;
+            has2[i] = est[i] == 0 && prev_state[i] == 0;
+            X1[i] = Xe[i];
+            has1[i] = 1;
         } else {
-            m.has2[i] = 0;
+            has2[i] = 0;
         }
-        m.prev_state[i] = m.est[i];
+        prev_state[i] = est[i];
     }
     for (size_t i = 0; i < n; ++i) {
-        if (!m.valid[i])
+        if (!valid[i])
             continue;
         for (int k = 0; k < 2; ++k) {
             const int32_t j = T.neighbours[i][size_t(k)];
-            if (j >= 0 && m.valid[size_t(j)]) {
-                m.last_len[i][size_t(k)] = float(dist(m.X1[i], m.X1[size_t(j)]));
-                m.last_len_frame[i][size_t(k)] = m.frames;
+            if (j >= 0 && valid[size_t(j)]) {
+                last_len[i][size_t(k)] = float(dist(X1[i], X1[size_t(j)]));
+                last_len_frame[i][size_t(k)] = frames;
             }
         }
     }
     for (size_t i = 0; i < n; ++i) {
-        if (!m.valid[i])
+        if (!valid[i])
             continue;
         for (int k = 0; k < 4; ++k) {
             const int32_t j = T.neighbours[i][size_t(k)];
-            if (j < 0 || !m.valid[size_t(j)])
+            if (j < 0 || !valid[size_t(j)])
                 continue;
-            m.offset3[i][size_t(k)] = cv::Point3f(m.X1[i] - m.X1[size_t(j)]);
-            m.has_offset3[i][size_t(k)] = 1;
+            offset3[i][size_t(k)] = cv::Point3f(X1[i] - X1[size_t(j)]);
+            has_offset3[i][size_t(k)] = 1;
         }
     }
-    if (m.prm.extend_lattice && m.frames > 0)
-        m.extend(img);
-    lap(TrackStage::extend);
-    // The optical-flow fallback needs the previous images. It only has to bring a corner within
-    // the X-corner search window, so half resolution does (a quarter of the bytes to keep every
-    // frame; buffers reused: no allocation).
-    for (int v = 0; v < 2; ++v)
-        cv::resize(*img[v], m.prev_img[size_t(v)], cv::Size(), 0.5, 0.5, cv::INTER_AREA);
-    ++m.frames;
+}
 
-    const size_t nn = m.topo->vertex_count();
+// The optical-flow fallback needs the previous images. It only has to bring a corner within
+// the X-corner search window, so half resolution does (a quarter of the bytes to keep every
+// frame; buffers reused: no allocation).
+void Tracker::Impl::keep_images(const cv::Mat* img[2]) {
+    for (int v = 0; v < 2; ++v)
+        cv::resize(*img[v], prev_img[size_t(v)], cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+}
+
+// The frame's mesh: n vertices were tracked; those beyond joined this frame (just validated).
+void Tracker::Impl::report(uint64_t frame_index, int64_t capture_ns, size_t n,
+                           MeshFrame& out) const {
+    const size_t nn = topo->vertex_count();
     out.frame_index = frame_index;
     out.capture_ns = capture_ns;
-    out.topology = m.topo;
+    out.topology = topo;
     out.pos_mm.resize(nn);
     out.state.resize(nn);
     for (size_t i = 0; i < nn; ++i) {
-        out.pos_mm[i] = cv::Point3f(m.X1[i]);
-        // Joined this frame: just validated.
-        out.state[i] = i < n ? VertexState(m.est[i]) : VertexState::triangulated;
+        out.pos_mm[i] = cv::Point3f(X1[i]);
+        out.state[i] = i < n ? VertexState(est[i]) : VertexState::triangulated;
     }
     out.update_report();
-    out.report.newton_iterations = m.newton_iterations;
-    return {};
+    out.report.newton_iterations = newton_iterations;
 }
 
 // One view (paper 6.3): a corner that failed but was found in a view lies on that view's ray; its
