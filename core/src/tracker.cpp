@@ -70,34 +70,102 @@ struct Tracker::Impl {
     std::shared_ptr<const MeshTopology> topo;
     std::unordered_set<int64_t> known;             // uv keys of the topology
     std::unordered_map<int64_t, size_t> index_of;  // uv key -> vertex
-    // Per vertex.
-    std::vector<cv::Point3d> X1, X2;
-    std::vector<uint8_t> has1, has2;
-    std::array<std::vector<int8_t>, 2> pol;       // at rest (+1/-1, 0 unknown)
-    std::array<std::vector<uint16_t>, 2> bright;  // last bright-sector bisector, kNoAngle unknown
+    // Each vertex's track, carried from frame to frame. Indexed by vertex (the topology's order);
+    // positions in the left camera's frame.
+    struct VertexTrack {
+        // Per view: where the corner is in the image and what kind of X-corner it is.
+        struct View {
+            std::vector<int8_t> polarity;        // X-corner polarity at rest (+1/-1, 0 unknown)
+            std::vector<uint16_t> bright_angle;  // last bright-sector bisector, kNoAngle unknown
+            // After the last frame [px]: the corner where found, else its prediction or the
+            // projection of its estimate (tracking guidance, paper 6.5).
+            std::vector<cv::Point2f> px;
+            std::vector<cv::Point2f> px_prev;  // the same, the frame before [px]
+            std::vector<uint8_t> found;        // found on its X-corner in the last frame
+            std::vector<uint8_t> found_prev;   // and in the frame before
+            // Its image offset from each 4-neighbour (MeshTopology's order) when both were last
+            // found [px]: where a corner is lost, its neighbours say where to look for it.
+            std::vector<std::array<cv::Point2f, 4>> nb_offset_px;
+            std::vector<std::array<uint8_t, 4>> has_nb_offset_px;
+        };
+        std::vector<cv::Point3d> pos_last_mm;  // after the last frame: measured or estimated [mm]
+        std::vector<cv::Point3d> pos_prev_mm;  // the frame before [mm]
+        // pos_last_mm and pos_prev_mm were both measured (state 0): the velocity pos_last_mm -
+        // pos_prev_mm [mm/frame] predicts the next position.
+        std::vector<uint8_t> has_motion;
+        std::vector<uint8_t> state_last;  // VertexState in the last frame
+        // Last accepted length of the +u and +v edges [mm], and the frame it was measured in.
+        std::vector<std::array<float, 2>> edge_len_mm;
+        std::vector<std::array<uint64_t, 2>> edge_len_frame;
+        // pos_i - pos_j per 4-neighbour j when both were last valid [mm].
+        std::vector<std::array<cv::Point3f, 4>> nb_offset_mm;
+        std::vector<std::array<uint8_t, 4>> has_nb_offset_mm;
+        std::array<View, 2> view;
 
+        void clear() {
+            pos_last_mm.clear(), pos_prev_mm.clear(), has_motion.clear(), state_last.clear();
+            edge_len_mm.clear(), edge_len_frame.clear();
+            nb_offset_mm.clear(), has_nb_offset_mm.clear();
+            for (View& w : view) {
+                w.polarity.clear(), w.bright_angle.clear(), w.px.clear(), w.px_prev.clear();
+                w.found.clear(), w.found_prev.clear();
+                w.nb_offset_px.clear(), w.has_nb_offset_px.clear();
+            }
+        }
+        // A vertex seen at X (found in both views at p), with no motion yet.
+        void add(const cv::Point3d& X, const cv::Point2f p[2], const int8_t polarity[2],
+                 const uint16_t angle[2]) {
+            pos_last_mm.push_back(X);
+            pos_prev_mm.push_back(X);
+            has_motion.push_back(0);
+            for (size_t v = 0; v < 2; ++v) {
+                View& w = view[v];
+                w.polarity.push_back(polarity[v]);
+                w.bright_angle.push_back(angle[v]);
+                w.px.push_back(p[v]);
+                w.px_prev.push_back(p[v]);
+                w.found.push_back(1);
+                w.found_prev.push_back(0);
+                w.nb_offset_px.push_back({});
+                w.has_nb_offset_px.push_back({0, 0, 0, 0});
+            }
+            state_last.push_back(0);
+            edge_len_mm.push_back({0.f, 0.f});
+            edge_len_frame.push_back({0, 0});
+            nb_offset_mm.push_back({});
+            has_nb_offset_mm.push_back({0, 0, 0, 0});
+        }
+    };
+    VertexTrack vt;
+
+    // This frame's per-vertex results, stage by stage (scratch: sized to the vertices tracked this
+    // frame, reused between frames).
+    struct VertexFrame {
+        struct View {
+            std::vector<cv::Point2f> pred_px;     // predicted image point [px] (refine)
+            std::vector<XCornerFix> fix;          // the X-corner search's result there (refine)
+            std::vector<cv::Point2d> normalized;  // px, normalized (undistorted) (triangulate)
+        };
+        std::array<View, 2> view;
+        std::vector<cv::Point3d> pos_pred_mm;  // 3D prediction, constant velocity [mm] (predict)
+        std::vector<uint8_t> triangulated;     // found in both views and triangulated
+        std::vector<cv::Point3d> pos_tri_mm;   // where triangulated [mm]
+        std::vector<uint8_t> valid;            // passed the validity criterion (validate)
+        std::vector<uint8_t> state;            // VertexState (occlusion)
+        std::vector<cv::Point3d> pos_mm;       // measured (state 0) or estimated (1, 2) [mm]
+    };
+    VertexFrame cur;
     // A fix is this vertex's corner if it is of the kind last seen there (or, before any was seen,
     // of the rest pose's polarity).
     bool kind_ok(int v, size_t i, const XCornerFix& f) const {
         if (!f.found)
             return false;
-        const uint16_t b = bright[size_t(v)][i];
+        const uint16_t b = vt.view[size_t(v)].bright_angle[i];
         if (b != kNoAngle)
             return same_kind(f.corner.bright_angle, b);
-        return pol[size_t(v)][i] == 0 || f.corner.polarity == pol[size_t(v)][i];
+        return vt.view[size_t(v)].polarity[i] == 0 ||
+               f.corner.polarity == vt.view[size_t(v)].polarity[i];
     }
-    std::array<std::vector<cv::Point2f>, 2> px;      // after the last frame [px]
-    std::array<std::vector<cv::Point2f>, 2> px_old;  // the frame before
-    std::array<std::vector<uint8_t>, 2> found;       // found on its X-corner in the last frame
-    std::array<std::vector<uint8_t>, 2> found_old;   // and in the frame before
-    // Per view and vertex, its image offset from each 4-neighbour when both were last found: where
-    // a corner is lost, its neighbours say where to look for it.
-    std::array<std::vector<std::array<cv::Point2f, 4>>, 2> offset;
-    std::array<std::vector<std::array<uint8_t, 4>>, 2> has_offset;
-    std::vector<std::array<cv::Point3f, 4>> offset3;  // X_i - X_j per neighbour, last both valid
-    std::vector<std::array<uint8_t, 4>> has_offset3;
-    std::vector<std::array<float, 2>> last_len;  // last accepted length of the +u and +v edges
-    std::vector<std::array<uint64_t, 2>> last_len_frame;
     struct ExtendWait {
         uint64_t next = 0;  // frame from which the position is searched again
         uint8_t fails = 0;
@@ -107,21 +175,13 @@ struct Tracker::Impl {
     cv::Mat cur_half;
 
     // Scratch, kept between frames (no allocation once sizes settle).
-    std::vector<cv::Point3d> Xp, Xt;
     std::vector<cv::Point2d> proj;
-    std::array<std::vector<cv::Point2f>, 2> pred;
-    std::array<std::vector<XCornerFix>, 2> fixes;
     std::vector<cv::Point2f> retry_pred, lk_in, lk_out;
     std::vector<size_t> retry_idx, lk_idx;
     std::vector<uint8_t> queued;
     std::vector<XCornerFix> retry_fix;
     std::vector<uchar> lk_status;
     std::vector<float> lk_err, vx, vy;
-    std::array<std::vector<cv::Point2d>, 2> norm;
-    std::vector<uint8_t> tri, valid;
-    // Occlusions (paper 6.3 to 6.5): each vertex's state in the last frame, this frame's estimate.
-    std::vector<uint8_t> prev_state, est;
-    std::vector<cv::Point3d> Xe;
     std::vector<int> unknown_of, comp;
     std::vector<int8_t> ov_view;
     std::vector<size_t> cand, stack, members, guide_idx;  // scratch of the occlusion stage
@@ -136,25 +196,7 @@ struct Tracker::Impl {
 
     void add_vertex(const cv::Point3d& X, const cv::Point2f p[2], const int8_t polarity[2],
                     const uint16_t angle[2]) {
-        X1.push_back(X);
-        X2.push_back(X);
-        has1.push_back(1);
-        has2.push_back(0);
-        for (int v = 0; v < 2; ++v) {
-            pol[size_t(v)].push_back(polarity[v]);
-            bright[size_t(v)].push_back(angle[v]);
-            px[size_t(v)].push_back(p[v]);
-            px_old[size_t(v)].push_back(p[v]);
-            found[size_t(v)].push_back(1);
-            found_old[size_t(v)].push_back(0);
-            offset[size_t(v)].push_back({});
-            has_offset[size_t(v)].push_back({0, 0, 0, 0});
-        }
-        prev_state.push_back(0);
-        last_len.push_back({0.f, 0.f});
-        last_len_frame.push_back({0, 0});
-        offset3.push_back({});
-        has_offset3.push_back({0, 0, 0, 0});
+        vt.add(X, p, polarity, angle);
     }
 
     double epipolar_px(const cv::Point2d& l, const cv::Point2d& r) const {
@@ -200,11 +242,11 @@ struct Tracker::Impl {
 // corners that were hidden). The search window grows with the fastest motion.
 void Tracker::Impl::predict_view(int v, int& radius) {
     const size_t n = topo->vertex_count();
-    auto& pr = pred[size_t(v)];
-    const auto& p1 = px[size_t(v)];
-    const auto& p2 = px_old[size_t(v)];
-    const auto& f1 = found[size_t(v)];
-    const auto& f2 = found_old[size_t(v)];
+    auto& pr = cur.view[size_t(v)].pred_px;
+    const auto& p1 = vt.view[size_t(v)].px;
+    const auto& p2 = vt.view[size_t(v)].px_prev;
+    const auto& f1 = vt.view[size_t(v)].found;
+    const auto& f2 = vt.view[size_t(v)].found_prev;
     radius = prm.min_search_radius_px;
     if (frames == 0) {
         pr = p1;  // the rest pose's own detections
@@ -222,7 +264,7 @@ void Tracker::Impl::predict_view(int v, int& radius) {
         std::nth_element(vy.begin(), vy.begin() + long(vy.size() / 2), vy.end());
         global = {vx[vx.size() / 2], vy[vy.size() / 2]};
     }
-    project(v, Xp, pr);  // guidance where nothing better is known
+    project(v, cur.pos_pred_mm, pr);  // guidance where nothing better is known
     float speed = 0;
     for (size_t i = 0; i < n; ++i) {
         if (f1[i] && f2[i]) {
@@ -238,10 +280,10 @@ void Tracker::Impl::predict_view(int v, int& radius) {
             int cnt = 0;
             for (int k = 0; k < 4; ++k) {
                 const int32_t j = topo->neighbours[i][size_t(k)];
-                if (j < 0 || !f1[size_t(j)] || !has_offset[size_t(v)][i][size_t(k)])
+                if (j < 0 || !f1[size_t(j)] || !vt.view[size_t(v)].has_nb_offset_px[i][size_t(k)])
                     continue;
                 const cv::Point2f vj = f2[size_t(j)] ? p1[size_t(j)] - p2[size_t(j)] : global;
-                sum += p1[size_t(j)] + vj + offset[size_t(v)][i][size_t(k)];
+                sum += p1[size_t(j)] + vj + vt.view[size_t(v)].nb_offset_px[i][size_t(k)];
                 ++cnt;
             }
             if (cnt > 0)
@@ -257,7 +299,7 @@ void Tracker::Impl::predict_view(int v, int& radius) {
 // previous image: large motions, such as the first frame of a take that starts moving.
 void Tracker::Impl::retry_view(int v, const cv::Mat& img) {
     const size_t n = topo->vertex_count();
-    auto& fx = fixes[size_t(v)];
+    auto& fx = cur.view[size_t(v)].fix;
     auto ok = [&](size_t i) { return kind_ok(v, i, fx[i]); };
     // Rounds: corners found again in one round tell where to look for their neighbours in the next,
     // so a lost patch (a forearm that swung away) is taken back from its edge inwards.
@@ -314,9 +356,11 @@ void Tracker::Impl::retry_view(int v, const cv::Mat& img) {
                 int nk = 0;
                 for (int k = 0; k < 4; ++k) {
                     const int32_t j = topo->neighbours[i][size_t(k)];
-                    if (j < 0 || !has_offset[size_t(v)][i][size_t(k)] || !ok(size_t(j)))
+                    if (j < 0 || !vt.view[size_t(v)].has_nb_offset_px[i][size_t(k)] ||
+                        !ok(size_t(j)))
                         continue;
-                    sum += fx[size_t(j)].corner.position_px + offset[size_t(v)][i][size_t(k)];
+                    sum += fx[size_t(j)].corner.position_px +
+                           vt.view[size_t(v)].nb_offset_px[i][size_t(k)];
                     ++nk;
                 }
                 if (nk > 0)
@@ -337,9 +381,9 @@ void Tracker::Impl::retry_view(int v, const cv::Mat& img) {
             for (size_t i : retry_idx)
                 queued[i] = 1;
             for (size_t i = 0; i < n; ++i) {
-                if (!ok(i) && !queued[i] && found[size_t(v)][i]) {
+                if (!ok(i) && !queued[i] && vt.view[size_t(v)].found[i]) {
                     lk_idx.push_back(i);
-                    lk_in.push_back(px[size_t(v)][i]);
+                    lk_in.push_back(vt.view[size_t(v)].px[i]);
                 }
             }
             if (!lk_in.empty()) {
@@ -409,9 +453,9 @@ Result<std::unique_ptr<Tracker>> Tracker::create(const RestModel& rest,
         m->known.insert(uv_key(rest.topology->grid_uv[i]));
         m->index_of[uv_key(rest.topology->grid_uv[i])] = i;
         const cv::Point2f p[2] = {rest.rest_px[0][i], rest.rest_px[1][i]};
-        const int8_t pol[2] = {rest.polarity[0][i], rest.polarity[1][i]};
+        const int8_t polarity[2] = {rest.polarity[0][i], rest.polarity[1][i]};
         const uint16_t angle[2] = {kNoAngle, kNoAngle};
-        m->add_vertex(cv::Point3d(rest.rest_pos_mm[i]), p, pol, angle);
+        m->add_vertex(cv::Point3d(rest.rest_pos_mm[i]), p, polarity, angle);
     }
     return std::unique_ptr<Tracker>(new Tracker(std::move(m)));
 }
@@ -487,9 +531,11 @@ Status Tracker::Impl::check_images(const cv::Mat* img[2], uint64_t frame_index) 
 // 1a. Each corner's 3D prediction: constant velocity where it has a motion, else where it was.
 void Tracker::Impl::predict() {
     const size_t n = topo->vertex_count();
-    Xp.resize(n);
+    cur.pos_pred_mm.resize(n);
     for (size_t i = 0; i < n; ++i)
-        Xp[i] = has2[i] ? X1[i] + (X1[i] - X2[i]) : X1[i];
+        cur.pos_pred_mm[i] = vt.has_motion[i]
+                                 ? vt.pos_last_mm[i] + (vt.pos_last_mm[i] - vt.pos_prev_mm[i])
+                                 : vt.pos_last_mm[i];
 }
 
 // 1b. Predict each corner in each view and find it again on its X-corner.
@@ -497,13 +543,13 @@ Status Tracker::Impl::refine(const cv::Mat* img[2], uint64_t frame_index) {
     for (int v = 0; v < 2; ++v) {
         int radius = prm.min_search_radius_px;
         predict_view(v, radius);
-        if (auto s =
-                refine_xcorners(*img[v], pred[size_t(v)], radius, fixes[size_t(v)], prm.xcorner);
+        if (auto s = refine_xcorners(*img[v], cur.view[size_t(v)].pred_px, radius,
+                                     cur.view[size_t(v)].fix, prm.xcorner);
             !s)
             return s.error();
         retry_view(v, *img[v]);
         if (prm.fault_injection)
-            prm.fault_injection(frame_index, v, fixes[size_t(v)]);
+            prm.fault_injection(frame_index, v, cur.view[size_t(v)].fix);
     }
     return {};
 }
@@ -512,46 +558,45 @@ Status Tracker::Impl::refine(const cv::Mat* img[2], uint64_t frame_index) {
 void Tracker::Impl::triangulate() {
     const MeshTopology& T = *topo;
     const size_t n = T.vertex_count();
-    tri.assign(n, 0);
-    Xt.resize(n);
+    cur.triangulated.assign(n, 0);
+    cur.pos_tri_mm.resize(n);
     for (int v = 0; v < 2; ++v) {
-        auto& nm = norm[size_t(v)];
-        nm.resize(n);
+        VertexTrack::View& w = vt.view[size_t(v)];
+        VertexFrame::View& c = cur.view[size_t(v)];
+        c.normalized.resize(n);
         for (size_t i = 0; i < n; ++i) {
-            const XCornerFix& f = fixes[size_t(v)][i];
+            const XCornerFix& f = c.fix[i];
             const bool ok = kind_ok(v, i, f);
             if (ok)
-                bright[size_t(v)][i] = f.corner.bright_angle;
-            found_old[size_t(v)][i] = found[size_t(v)][i];
-            px_old[size_t(v)][i] = px[size_t(v)][i];
-            found[size_t(v)][i] = ok;
-            px[size_t(v)][i] = ok ? f.corner.position_px : pred[size_t(v)][i];
-            nm[i] = cv::Point2d(px[size_t(v)][i]);
+                w.bright_angle[i] = f.corner.bright_angle;
+            w.found_prev[i] = w.found[i];
+            w.px_prev[i] = w.px[i];
+            w.found[i] = ok;
+            w.px[i] = ok ? f.corner.position_px : c.pred_px[i];
+            c.normalized[i] = cv::Point2d(w.px[i]);
         }
-        normalize_points(calib, v, nm);
-        const auto& f = found[size_t(v)];
-        const auto& p = px[size_t(v)];
+        normalize_points(calib, v, c.normalized);
         for (size_t i = 0; i < n; ++i) {
-            if (!f[i])
+            if (!w.found[i])
                 continue;
             for (int k = 0; k < 4; ++k) {
                 const int32_t j = T.neighbours[i][size_t(k)];
-                if (j < 0 || !f[size_t(j)])
+                if (j < 0 || !w.found[size_t(j)])
                     continue;
-                offset[size_t(v)][i][size_t(k)] = p[i] - p[size_t(j)];
-                has_offset[size_t(v)][i][size_t(k)] = 1;
+                w.nb_offset_px[i][size_t(k)] = w.px[i] - w.px[size_t(j)];
+                w.has_nb_offset_px[i][size_t(k)] = 1;
             }
         }
     }
     for (size_t i = 0; i < n; ++i) {
-        if (!found[0][i] || !found[1][i])
+        if (!vt.view[0].found[i] || !vt.view[1].found[i])
             continue;
-        if (epipolar_px(norm[0][i], norm[1][i]) > prm.max_epipolar_px)
+        if (epipolar_px(cur.view[0].normalized[i], cur.view[1].normalized[i]) > prm.max_epipolar_px)
             continue;
-        const cv::Point2d x[2] = {norm[0][i], norm[1][i]};
+        const cv::Point2d x[2] = {cur.view[0].normalized[i], cur.view[1].normalized[i]};
         cv::Point3d X;
         if (triangulate_dlt(nv, x, 2, X))
-            Xt[i] = X, tri[i] = 1;
+            cur.pos_tri_mm[i] = X, cur.triangulated[i] = 1;
     }
 }
 
@@ -560,64 +605,64 @@ void Tracker::Impl::triangulate() {
 void Tracker::Impl::validate() {
     const MeshTopology& T = *topo;
     const size_t n = T.vertex_count();
-    valid.assign(n, 0);
+    cur.valid.assign(n, 0);
     for (size_t i = 0; i < n; ++i) {
-        if (!tri[i])
+        if (!cur.triangulated[i])
             continue;
         int edges = 0, fails = 0;
         for (int k = 0; k < 4; ++k) {
             const int32_t j = T.neighbours[i][size_t(k)];
-            if (j < 0 || !tri[size_t(j)])
+            if (j < 0 || !cur.triangulated[size_t(j)])
                 continue;
             // The +u/+v edge of i, or the +u/+v edge of j pointing back at i; only a recent length
             // says how much an edge may change.
             const size_t a = k < 2 ? i : size_t(j), e = size_t(k < 2 ? k : k - 2);
-            const float last = frames - last_len_frame[a][e] <= 2 ? last_len[a][e] : 0.f;
+            const float last = frames - vt.edge_len_frame[a][e] <= 2 ? vt.edge_len_mm[a][e] : 0.f;
             ++edges;
-            if (!edge_ok(dist(Xt[i], Xt[size_t(j)]), last))
+            if (!edge_ok(dist(cur.pos_tri_mm[i], cur.pos_tri_mm[size_t(j)]), last))
                 ++fails;
         }
         // A corner none of whose neighbours could be checked keeps to its own motion.
         // And with a motion history, the corner must be near its prediction: a tracker that jumped
         // to another corner next to its only checked neighbour keeps that edge's length, not its
         // own path.
-        const double jump = dist(Xt[i], Xp[i]);
+        const double jump = dist(cur.pos_tri_mm[i], cur.pos_pred_mm[i]);
         // Without a motion history (just found again), its offsets to its neighbours must be the
         // ones it had: the local fabric turns slowly; a corner one diagonal off turns them by 90
         // deg.
         // An estimated corner (state 1 or 2 last frame) found again must be near its estimate,
         // which moved with the surface while it was hidden.
-        const bool followed = has2[i] || prev_state[i] == 1 || prev_state[i] == 2;
+        const bool followed = vt.has_motion[i] || vt.state_last[i] == 1 || vt.state_last[i] == 2;
         if (!followed && edges > 0) {
             for (int k = 0; k < 4; ++k) {
                 const int32_t j = T.neighbours[i][size_t(k)];
-                if (j < 0 || !tri[size_t(j)] || !has_offset3[i][size_t(k)])
+                if (j < 0 || !cur.triangulated[size_t(j)] || !vt.has_nb_offset_mm[i][size_t(k)])
                     continue;
-                const cv::Point3d off = Xt[i] - Xt[size_t(j)];
-                if (cv::norm(off - cv::Point3d(offset3[i][size_t(k)])) > 0.5 * mu)
+                const cv::Point3d off = cur.pos_tri_mm[i] - cur.pos_tri_mm[size_t(j)];
+                if (cv::norm(off - cv::Point3d(vt.nb_offset_mm[i][size_t(k)])) > 0.5 * mu)
                     ++fails;
             }
         }
         // A corner found again after it was estimated or lost continues the lattice's lines: the
         // fabric is smooth, so its edge to a neighbour turns little from the neighbour's next
         // edge on the same line (a tracker on the occluder's outline does not).
-        if (prev_state[i] != 0 && edges > 0) {
+        if (vt.state_last[i] != 0 && edges > 0) {
             for (int k = 0; k < 4; ++k) {
                 const int32_t j = T.neighbours[i][size_t(k)];
-                if (j < 0 || !tri[size_t(j)])
+                if (j < 0 || !cur.triangulated[size_t(j)])
                     continue;
                 const int32_t jj = T.neighbours[size_t(j)][size_t(k)];
-                if (jj < 0 || !tri[size_t(jj)])
+                if (jj < 0 || !cur.triangulated[size_t(jj)])
                     continue;
-                const cv::Point3d a = Xt[size_t(j)] - Xt[i];
-                const cv::Point3d b = Xt[size_t(jj)] - Xt[size_t(j)];
+                const cv::Point3d a = cur.pos_tri_mm[size_t(j)] - cur.pos_tri_mm[i];
+                const cv::Point3d b = cur.pos_tri_mm[size_t(jj)] - cur.pos_tri_mm[size_t(j)];
                 const double na = cv::norm(a), nb = cv::norm(b);
                 if (na <= 0 || nb <= 0 || a.dot(b) < std::cos(0.25 * CV_PI) * na * nb)
                     ++fails;
             }
         }
-        valid[i] = edges > 0 ? (2 * fails < edges && (!followed || jump < 0.5 * mu))
-                             : (has2[i] && jump < prm.max_edge_change_mm);
+        cur.valid[i] = edges > 0 ? (2 * fails < edges && (!followed || jump < 0.5 * mu))
+                                 : (vt.has_motion[i] && jump < prm.max_edge_change_mm);
     }
 }
 
@@ -626,11 +671,11 @@ void Tracker::Impl::validate() {
 void Tracker::Impl::occlusion() {
     const MeshTopology& T = *topo;
     const size_t n = T.vertex_count();
-    est.assign(n, 3);
-    Xe.resize(n);
+    cur.state.assign(n, 3);
+    cur.pos_mm.resize(n);
     for (size_t i = 0; i < n; ++i) {
-        if (valid[i])
-            est[i] = 0, Xe[i] = Xt[i];
+        if (cur.valid[i])
+            cur.state[i] = 0, cur.pos_mm[i] = cur.pos_tri_mm[i];
     }
     newton_iterations = 0;
     if (!prm.estimate_occluded || frames == 0)
@@ -642,12 +687,12 @@ void Tracker::Impl::occlusion() {
         guide_pts.clear();
         guide_idx.clear();
         for (size_t i = 0; i < n; ++i) {
-            if ((est[i] == 1 || est[i] == 2) && !found[size_t(v)][i])
-                guide_pts.push_back(Xe[i]), guide_idx.push_back(i);
+            if ((cur.state[i] == 1 || cur.state[i] == 2) && !vt.view[size_t(v)].found[i])
+                guide_pts.push_back(cur.pos_mm[i]), guide_idx.push_back(i);
         }
         project(v, guide_pts, guide_at);
         for (size_t q = 0; q < guide_idx.size(); ++q)
-            px[size_t(v)][guide_idx[q]] = guide_at[q];
+            vt.view[size_t(v)].px[guide_idx[q]] = guide_at[q];
     }
 }
 
@@ -657,37 +702,38 @@ void Tracker::Impl::update_state() {
     const MeshTopology& T = *topo;
     const size_t n = T.vertex_count();
     for (size_t i = 0; i < n; ++i) {
-        if (est[i] <= 2) {
-            X2[i] = X1[i];
+        if (cur.state[i] <= 2) {
+            vt.pos_prev_mm[i] = vt.pos_last_mm[i];
             // Motion only from two measured positions: an estimate's noise, extrapolated, runs off.
-            has2[i] = est[i] == 0 && prev_state[i] == 0;
-            X1[i] = Xe[i];
-            has1[i] = 1;
+            vt.has_motion[i] = cur.state[i] == 0 && vt.state_last[i] == 0;
+            vt.pos_last_mm[i] = cur.pos_mm[i];
         } else {
-            has2[i] = 0;
+            vt.has_motion[i] = 0;
         }
-        prev_state[i] = est[i];
+        vt.state_last[i] = cur.state[i];
     }
     for (size_t i = 0; i < n; ++i) {
-        if (!valid[i])
+        if (!cur.valid[i])
             continue;
         for (int k = 0; k < 2; ++k) {
             const int32_t j = T.neighbours[i][size_t(k)];
-            if (j >= 0 && valid[size_t(j)]) {
-                last_len[i][size_t(k)] = float(dist(X1[i], X1[size_t(j)]));
-                last_len_frame[i][size_t(k)] = frames;
+            if (j >= 0 && cur.valid[size_t(j)]) {
+                vt.edge_len_mm[i][size_t(k)] =
+                    float(dist(vt.pos_last_mm[i], vt.pos_last_mm[size_t(j)]));
+                vt.edge_len_frame[i][size_t(k)] = frames;
             }
         }
     }
     for (size_t i = 0; i < n; ++i) {
-        if (!valid[i])
+        if (!cur.valid[i])
             continue;
         for (int k = 0; k < 4; ++k) {
             const int32_t j = T.neighbours[i][size_t(k)];
-            if (j < 0 || !valid[size_t(j)])
+            if (j < 0 || !cur.valid[size_t(j)])
                 continue;
-            offset3[i][size_t(k)] = cv::Point3f(X1[i] - X1[size_t(j)]);
-            has_offset3[i][size_t(k)] = 1;
+            vt.nb_offset_mm[i][size_t(k)] =
+                cv::Point3f(vt.pos_last_mm[i] - vt.pos_last_mm[size_t(j)]);
+            vt.has_nb_offset_mm[i][size_t(k)] = 1;
         }
     }
 }
@@ -710,8 +756,8 @@ void Tracker::Impl::report(uint64_t frame_index, int64_t capture_ns, size_t n,
     out.pos_mm.resize(nn);
     out.state.resize(nn);
     for (size_t i = 0; i < nn; ++i) {
-        out.pos_mm[i] = cv::Point3f(X1[i]);
-        out.state[i] = i < n ? VertexState(est[i]) : VertexState::triangulated;
+        out.pos_mm[i] = cv::Point3f(vt.pos_last_mm[i]);
+        out.state[i] = i < n ? VertexState(cur.state[i]) : VertexState::triangulated;
     }
     out.update_report();
     out.report.newton_iterations = newton_iterations;
@@ -728,31 +774,33 @@ void Tracker::Impl::report(uint64_t frame_index, int64_t capture_ns, size_t n,
 // lost.
 void Tracker::Impl::estimate_occluded(const MeshTopology& T, size_t n) {
     // Edge lengths of the last frame need both ends known then.
-    auto last_len_ok = [&](size_t i, size_t j) { return prev_state[i] <= 2 && prev_state[j] <= 2; };
+    auto last_len_ok = [&](size_t i, size_t j) {
+        return vt.state_last[i] <= 2 && vt.state_last[j] <= 2;
+    };
     ov_view.assign(n, -1);
     cand.clear();
     for (size_t i = 0; i < n; ++i) {
-        if (est[i] == 0 || prev_state[i] > 2)
+        if (cur.state[i] == 0 || vt.state_last[i] > 2)
             continue;
-        const bool f0 = found[0][i] != 0, f1 = found[1][i] != 0;
+        const bool f0 = vt.view[0].found[i] != 0, f1 = vt.view[1].found[i] != 0;
         if (f0 != f1) {
             ov_view[i] = f0 ? 0 : 1;
         } else if (f0 && f1) {
             // Both: each view's estimate from the valid neighbours; the better fit wins.
             double best = 1e30;
             for (int v = 0; v < 2; ++v) {
-                auto ray = ray_of(calib, v, px[size_t(v)][i]);
+                auto ray = ray_of(calib, v, vt.view[size_t(v)].px[i]);
                 if (!ray)
                     continue;
                 OneViewProblem pb;
-                pb.unknowns.push_back({*ray, std::max(1.0, depth_along(*ray, X1[i]))});
+                pb.unknowns.push_back({*ray, std::max(1.0, depth_along(*ray, vt.pos_last_mm[i]))});
                 for (int k = 0; k < 4; ++k) {
                     const int32_t j = T.neighbours[i][size_t(k)];
-                    if (j < 0 || est[size_t(j)] != 0 || !last_len_ok(i, size_t(j)))
+                    if (j < 0 || cur.state[size_t(j)] != 0 || !last_len_ok(i, size_t(j)))
                         continue;
-                    pb.fixed_mm.push_back(Xe[size_t(j)]);
-                    pb.edges.push_back(
-                        {0, int(pb.fixed_mm.size() - 1), true, dist(X1[i], X1[size_t(j)])});
+                    pb.fixed_mm.push_back(cur.pos_mm[size_t(j)]);
+                    pb.edges.push_back({0, int(pb.fixed_mm.size() - 1), true,
+                                        dist(vt.pos_last_mm[i], vt.pos_last_mm[size_t(j)])});
                 }
                 auto sol = solve_one_view(pb, prm.one_view);
                 if (!sol || !sol->converged)
@@ -776,7 +824,7 @@ void Tracker::Impl::estimate_occluded(const MeshTopology& T, size_t n) {
             int edges = 0;
             for (int k = 0; k < 4; ++k) {
                 const int32_t j = T.neighbours[i][size_t(k)];
-                if (j >= 0 && (est[size_t(j)] == 0 || ov_view[size_t(j)] >= 0) &&
+                if (j >= 0 && (cur.state[size_t(j)] == 0 || ov_view[size_t(j)] >= 0) &&
                     last_len_ok(i, size_t(j)))
                     ++edges;
             }
@@ -812,10 +860,10 @@ void Tracker::Impl::estimate_occluded(const MeshTopology& T, size_t n) {
         for (size_t q = 0; q < members.size() && ok; ++q) {
             const size_t i = members[q];
             unknown_of[i] = int(q);
-            auto ray = ray_of(calib, ov_view[i], px[size_t(ov_view[i])][i]);
+            auto ray = ray_of(calib, ov_view[i], vt.view[size_t(ov_view[i])].px[i]);
             ok = ray.ok();
             if (ok)
-                pb.unknowns.push_back({*ray, std::max(1.0, depth_along(*ray, X1[i]))});
+                pb.unknowns.push_back({*ray, std::max(1.0, depth_along(*ray, vt.pos_last_mm[i]))});
         }
         if (!ok)
             continue;
@@ -824,9 +872,9 @@ void Tracker::Impl::estimate_occluded(const MeshTopology& T, size_t n) {
                 const int32_t j = T.neighbours[i][size_t(k)];
                 if (j < 0 || !last_len_ok(i, size_t(j)))
                     continue;
-                const double len = dist(X1[i], X1[size_t(j)]);
-                if (est[size_t(j)] == 0) {
-                    pb.fixed_mm.push_back(Xe[size_t(j)]);
+                const double len = dist(vt.pos_last_mm[i], vt.pos_last_mm[size_t(j)]);
+                if (cur.state[size_t(j)] == 0) {
+                    pb.fixed_mm.push_back(cur.pos_mm[size_t(j)]);
                     pb.edges.push_back({unknown_of[i], int(pb.fixed_mm.size() - 1), true, len});
                 } else if (ov_view[size_t(j)] >= 0 && comp[size_t(j)] == comp[i] && size_t(j) > i) {
                     pb.edges.push_back({unknown_of[i], unknown_of[size_t(j)], false, len});
@@ -837,7 +885,8 @@ void Tracker::Impl::estimate_occluded(const MeshTopology& T, size_t n) {
         // fixed or in the group and all known last frame; added once, by its first member.
         auto in_group = [&](int32_t j) { return j >= 0 && comp[size_t(j)] == comp[members[0]]; };
         auto usable = [&](int32_t j) {
-            return j >= 0 && prev_state[size_t(j)] <= 2 && (est[size_t(j)] == 0 || in_group(j));
+            return j >= 0 && vt.state_last[size_t(j)] <= 2 &&
+                   (cur.state[size_t(j)] == 0 || in_group(j));
         };
         if (prm.one_view_bend_weight > 0) {
             for (size_t i : members) {
@@ -859,14 +908,15 @@ void Tracker::Impl::estimate_occluded(const MeshTopology& T, size_t n) {
                             continue;
                         OneViewBend b;
                         b.weight = prm.one_view_bend_weight;
-                        const cv::Point3d tgt =
-                            X1[size_t(t[0])] - 2.0 * X1[size_t(t[1])] + X1[size_t(t[2])];
+                        const cv::Point3d tgt = vt.pos_last_mm[size_t(t[0])] -
+                                                2.0 * vt.pos_last_mm[size_t(t[1])] +
+                                                vt.pos_last_mm[size_t(t[2])];
                         b.target_mm = cv::Vec3d(tgt.x, tgt.y, tgt.z);
                         for (int q = 0; q < 3; ++q) {
                             const size_t j = size_t(t[size_t(q)]);
                             b.fixed[q] = !in_group(int32_t(j));
                             if (b.fixed[q]) {
-                                pb.fixed_mm.push_back(Xe[j]);
+                                pb.fixed_mm.push_back(cur.pos_mm[j]);
                                 b.idx[q] = int(pb.fixed_mm.size() - 1);
                             } else {
                                 b.idx[q] = unknown_of[j];
@@ -886,8 +936,8 @@ void Tracker::Impl::estimate_occluded(const MeshTopology& T, size_t n) {
         if (!sol->converged || sol->max_residual_mm > prm.max_edge_change_mm)
             continue;
         for (size_t i : members) {
-            est[i] = 1;
-            Xe[i] = sol->points_mm[size_t(unknown_of[i])];
+            cur.state[i] = 1;
+            cur.pos_mm[i] = sol->points_mm[size_t(unknown_of[i])];
         }
     }
 
@@ -898,11 +948,11 @@ void Tracker::Impl::estimate_occluded(const MeshTopology& T, size_t n) {
     fill_cur_known.resize(n);
     size_t holes = 0;
     for (size_t i = 0; i < n; ++i) {
-        fill_prev[i] = cv::Point3f(X1[i]);
-        fill_prev_known[i] = prev_state[i] <= 1 ? 1 : prev_state[i] == 2 ? 2 : 0;
-        fill_cur[i] = cv::Point3f(Xe[i]);
-        fill_cur_known[i] = est[i] == 0 ? 1 : est[i] == 1 ? 2 : 0;
-        holes += est[i] > 1;
+        fill_prev[i] = cv::Point3f(vt.pos_last_mm[i]);
+        fill_prev_known[i] = vt.state_last[i] <= 1 ? 1 : vt.state_last[i] == 2 ? 2 : 0;
+        fill_cur[i] = cv::Point3f(cur.pos_mm[i]);
+        fill_cur_known[i] = cur.state[i] == 0 ? 1 : cur.state[i] == 1 ? 2 : 0;
+        holes += cur.state[i] > 1;
     }
     if (holes == 0)
         return;
@@ -911,8 +961,8 @@ void Tracker::Impl::estimate_occluded(const MeshTopology& T, size_t n) {
     if (!nf)
         return;
     for (size_t i = 0; i < n; ++i) {
-        if (est[i] > 1 && filled[i])
-            est[i] = 2, Xe[i] = cv::Point3d(fill_cur[i]);
+        if (cur.state[i] > 1 && filled[i])
+            cur.state[i] = 2, cur.pos_mm[i] = cv::Point3d(fill_cur[i]);
     }
 }
 
@@ -932,7 +982,7 @@ void Tracker::Impl::extend(const cv::Mat* img[2]) {
     std::unordered_set<int64_t> proposed;
     std::array<std::vector<cv::Point2f>, 2> where;
     for (size_t i = 0; i < n; ++i) {
-        if (!valid[i] || !found[0][i] || !found[1][i])
+        if (!cur.valid[i] || !vt.view[0].found[i] || !vt.view[1].found[i])
             continue;
         for (int k = 0; k < 4; ++k) {
             if (T.neighbours[i][size_t(k)] >= 0)
@@ -943,12 +993,13 @@ void Tracker::Impl::extend(const cv::Mat* img[2]) {
             if (auto w = ext_wait.find(uv_key(uv)); w != ext_wait.end() && w->second.next > frames)
                 continue;
             const int32_t back = T.neighbours[i][size_t((k + 2) % 4)];
-            if (back < 0 || !valid[size_t(back)])
+            if (back < 0 || !cur.valid[size_t(back)])
                 continue;
-            const cv::Point2f step = px[0][i] - px[0][size_t(back)];
+            const cv::Point2f step = vt.view[0].px[i] - vt.view[0].px[size_t(back)];
             props.push_back({uv, i, size_t(back), float(cv::norm(step))});
             for (int v = 0; v < 2; ++v) {
-                const cv::Point2f p = px[size_t(v)][i], q = px[size_t(v)][size_t(back)];
+                const cv::Point2f p = vt.view[size_t(v)].px[i],
+                                  q = vt.view[size_t(v)].px[size_t(back)];
                 where[size_t(v)].push_back(p + (p - q));
             }
         }
@@ -975,9 +1026,9 @@ void Tracker::Impl::extend(const cv::Mat* img[2]) {
         const float step_px = props[p].step_px;
         // An edge neighbour is of the other kind than the corner it continues from; found near
         // where the line predicts it, and not back on the corner it continues from.
-        if (!f.found || same_kind(f.corner.bright_angle, bright[0][from]) ||
+        if (!f.found || same_kind(f.corner.bright_angle, vt.view[0].bright_angle[from]) ||
             cv::norm(f.corner.position_px - where[0][p]) > 0.4 * step_px ||
-            cv::norm(f.corner.position_px - px[0][from]) < 0.5 * step_px) {
+            cv::norm(f.corner.position_px - vt.view[0].px[from]) < 0.5 * step_px) {
             // Nothing there: look again in 2, then every 4 frames (a corner turning into view
             // joins a few frames late; searching every border every frame costs a fifth of the
             // frame).
@@ -1000,7 +1051,7 @@ void Tracker::Impl::extend(const cv::Mat* img[2]) {
         const size_t p = left_ok[q];
         const size_t from = props[p].from;
         const XCornerFix* f2[2] = {&fx[0][p], &right_fx[q]};
-        if (!f2[1]->found || same_kind(f2[1]->corner.bright_angle, bright[1][from]))
+        if (!f2[1]->found || same_kind(f2[1]->corner.bright_angle, vt.view[1].bright_angle[from]))
             continue;
         cv::Point2d nmz[2];
         cv::Point2f at[2];
@@ -1017,11 +1068,11 @@ void Tracker::Impl::extend(const cv::Mat* img[2]) {
         if (epipolar_px(nmz[0], nmz[1]) > prm.max_epipolar_px)
             continue;
         cv::Point3d X;
-        if (!triangulate_dlt(nv, nmz, 2, X) || !edge_ok(dist(X, X1[from]), 0.f))
+        if (!triangulate_dlt(nv, nmz, 2, X) || !edge_ok(dist(X, vt.pos_last_mm[from]), 0.f))
             continue;
         // The surface is smooth: the new corner continues the 3D line through its two neighbours
         // (a corner one square off sideways misses by a square).
-        const cv::Point3d line = 2.0 * X1[from] - X1[props[p].back];
+        const cv::Point3d line = 2.0 * vt.pos_last_mm[from] - vt.pos_last_mm[props[p].back];
         if (dist(X, line) > 0.35 * mu)
             continue;
         // Every other lattice neighbour the new corner has must agree with the edge statistics,
@@ -1029,19 +1080,20 @@ void Tracker::Impl::extend(const cv::Mat* img[2]) {
         bool consistent = true;
         for (int k = 0; k < 4 && consistent; ++k) {
             auto it = index_of.find(uv_key(props[p].uv + kStep[k]));
-            if (it == index_of.end() || it->second == from || it->second >= n || !valid[it->second])
+            if (it == index_of.end() || it->second == from || it->second >= n ||
+                !cur.valid[it->second])
                 continue;
-            consistent = edge_ok(dist(X, X1[it->second]), 0.f);
+            consistent = edge_ok(dist(X, vt.pos_last_mm[it->second]), 0.f);
         }
-        for (size_t j = 0; j < X1.size() && consistent; ++j)
-            consistent = dist(X, X1[j]) >= 0.5 * mu;
+        for (size_t j = 0; j < vt.pos_last_mm.size() && consistent; ++j)
+            consistent = dist(X, vt.pos_last_mm[j]) >= 0.5 * mu;
         if (!consistent)
             continue;
         if (grid.empty())
             grid = T.grid_uv;
         grid.push_back(props[p].uv);
         known.insert(uv_key(props[p].uv));
-        index_of[uv_key(props[p].uv)] = X1.size();
+        index_of[uv_key(props[p].uv)] = vt.pos_last_mm.size();
         add_vertex(X, at, polarity, angle);
     }
     if (!grid.empty())
@@ -1052,10 +1104,10 @@ std::shared_ptr<const MeshTopology> Tracker::topology() const {
     return impl_->topo;
 }
 const std::vector<cv::Point2f>& Tracker::image_points(int view) const {
-    return impl_->px[size_t(view & 1)];
+    return impl_->vt.view[size_t(view & 1)].px;
 }
 const std::vector<uint8_t>& Tracker::found(int view) const {
-    return impl_->found[size_t(view & 1)];
+    return impl_->vt.view[size_t(view & 1)].found;
 }
 TrackerSnapshot Tracker::snapshot() const {
     const Impl& m = *impl_;
@@ -1065,14 +1117,14 @@ TrackerSnapshot Tracker::snapshot() const {
     s.grid_uv = m.topo->grid_uv;
     s.pos_mm.resize(n);
     for (size_t i = 0; i < n; ++i)
-        s.pos_mm[i] = cv::Point3f(m.X1[i]);
-    s.state = m.prev_state;
+        s.pos_mm[i] = cv::Point3f(m.vt.pos_last_mm[i]);
+    s.state = m.vt.state_last;
     s.state.resize(n, 0);
     for (size_t v = 0; v < 2; ++v) {
-        s.px[v] = m.px[v];
-        s.found[v] = m.found[v];
-        s.polarity[v] = m.pol[v];
-        s.bright[v] = m.bright[v];
+        s.px[v] = m.vt.view[v].px;
+        s.found[v] = m.vt.view[v].found;
+        s.polarity[v] = m.vt.view[v].polarity;
+        s.bright[v] = m.vt.view[v].bright_angle;
     }
     return s;
 }
@@ -1109,24 +1161,19 @@ Status Tracker::restore(const TrackerSnapshot& s) {
     }
     // Rebuild every per-vertex array as the lattice had grown, then take the last frame's values.
     const size_t rest_n = rest_uv.size();
-    m.X1.clear(), m.X2.clear(), m.has1.clear(), m.has2.clear(), m.prev_state.clear();
-    m.last_len.clear(), m.last_len_frame.clear(), m.offset3.clear(), m.has_offset3.clear();
-    for (size_t v = 0; v < 2; ++v) {
-        m.pol[v].clear(), m.bright[v].clear(), m.px[v].clear(), m.px_old[v].clear();
-        m.found[v].clear(), m.found_old[v].clear(), m.offset[v].clear(), m.has_offset[v].clear();
-    }
+    m.vt.clear();
     m.known.clear();
     m.index_of.clear();
     for (size_t i = 0; i < n; ++i) {
         const cv::Point2f p[2] = {s.px[0][i], s.px[1][i]};
-        const int8_t pol[2] = {s.polarity[0][i], s.polarity[1][i]};
+        const int8_t polarity[2] = {s.polarity[0][i], s.polarity[1][i]};
         const uint16_t angle[2] = {s.bright[0][i], s.bright[1][i]};
-        m.add_vertex(cv::Point3d(s.pos_mm[i]), p, pol, angle);
+        m.add_vertex(cv::Point3d(s.pos_mm[i]), p, polarity, angle);
         m.known.insert(uv_key(s.grid_uv[i]));
         m.index_of[uv_key(s.grid_uv[i])] = i;
-        m.prev_state[i] = s.state[i];
+        m.vt.state_last[i] = s.state[i];
         for (size_t v = 0; v < 2; ++v)
-            m.found[v][i] = s.found[v][i] ? 1 : 0;
+            m.vt.view[v].found[i] = s.found[v][i] ? 1 : 0;
     }
     if (n != rest_n)
         m.topo = std::make_shared<MeshTopology>(MeshTopology::from_grid(s.grid_uv));
