@@ -171,6 +171,22 @@ struct Tracker::Impl {
         uint8_t fails = 0;
     };
     std::unordered_map<int64_t, ExtendWait> ext_wait;  // lattice extension: empty positions, by uv
+    // Scratch of the lattice extension (extend), kept between frames: clear() keeps the capacity,
+    // so a frame allocates nothing there once the sizes settle.
+    struct ExtendProposal {
+        cv::Point2i uv;
+        size_t from, back;  // the border corner and the one behind it on the same grid line
+        float step_px;      // length of the continued line's step in the left view [px]
+    };
+    std::vector<ExtendProposal> ext_props;
+    std::vector<int64_t> ext_proposed;                  // uv keys proposed this frame
+    std::array<std::vector<cv::Point2f>, 2> ext_where;  // per view, per proposal: predicted [px]
+    std::vector<float> ext_steps;                       // the proposals' step_px, for their median
+    std::vector<XCornerFix> ext_left_fix;               // per proposal: left view search
+    std::vector<size_t> ext_left_ok;                    // proposals the left view found
+    std::vector<cv::Point2f> ext_right_where;           // and their right view predictions [px]
+    std::vector<XCornerFix> ext_right_fix;              // per ext_left_ok: right view search
+    std::vector<cv::Point2d> ext_one;                   // one point to normalize
     std::array<cv::Mat, 2> prev_img;  // for the optical-flow fallback, half resolution
     cv::Mat cur_half;
 
@@ -973,14 +989,12 @@ void Tracker::Impl::estimate_occluded(const MeshTopology& T, size_t n) {
 void Tracker::Impl::extend(const cv::Mat* img[2]) {
     const MeshTopology& T = *topo;
     const size_t n = T.vertex_count();
-    struct Proposal {
-        cv::Point2i uv;
-        size_t from, back;  // the border corner and the one behind it on the same grid line
-        float step_px;      // length of the continued line's step in the left view
-    };
-    std::vector<Proposal> props;
-    std::unordered_set<int64_t> proposed;
-    std::array<std::vector<cv::Point2f>, 2> where;
+    auto& props = ext_props;
+    auto& where = ext_where;
+    props.clear();
+    ext_proposed.clear();
+    where[0].clear();
+    where[1].clear();
     for (size_t i = 0; i < n; ++i) {
         if (!cur.valid[i] || !vt.view[0].found[i] || !vt.view[1].found[i])
             continue;
@@ -988,8 +1002,10 @@ void Tracker::Impl::extend(const cv::Mat* img[2]) {
             if (T.neighbours[i][size_t(k)] >= 0)
                 continue;
             const cv::Point2i uv = T.grid_uv[i] + kStep[k];
-            if (known.count(uv_key(uv)) || !proposed.insert(uv_key(uv)).second)
+            if (known.count(uv_key(uv)) || std::find(ext_proposed.begin(), ext_proposed.end(),
+                                                     uv_key(uv)) != ext_proposed.end())
                 continue;
+            ext_proposed.push_back(uv_key(uv));
             if (auto w = ext_wait.find(uv_key(uv)); w != ext_wait.end() && w->second.next > frames)
                 continue;
             const int32_t back = T.neighbours[i][size_t((k + 2) % 4)];
@@ -1009,19 +1025,22 @@ void Tracker::Impl::extend(const cv::Mat* img[2]) {
     // Most proposals find nothing (the fabric's edge, the far side of the arm): the left view is
     // searched first, and the right one only where the left found a corner of the other kind near
     // the continued line. The window is what that acceptance test allows.
-    std::vector<float> steps;
-    for (const Proposal& pr : props)
+    auto& steps = ext_steps;
+    steps.clear();
+    for (const ExtendProposal& pr : props)
         steps.push_back(pr.step_px);
     std::nth_element(steps.begin(), steps.begin() + long(steps.size() / 2), steps.end());
     const int radius =
         std::clamp(int(std::ceil(0.4f * steps[steps.size() / 2])), 1, prm.max_search_radius_px);
-    std::array<std::vector<XCornerFix>, 2> fx;
-    if (!refine_xcorners(*img[0], where[0], radius, fx[0], prm.xcorner))
+    auto& left_fx = ext_left_fix;
+    if (!refine_xcorners(*img[0], where[0], radius, left_fx, prm.xcorner))
         return;
-    std::vector<size_t> left_ok;
-    std::vector<cv::Point2f> right_where;
+    auto& left_ok = ext_left_ok;
+    auto& right_where = ext_right_where;
+    left_ok.clear();
+    right_where.clear();
     for (size_t p = 0; p < props.size(); ++p) {
-        const XCornerFix& f = fx[0][p];
+        const XCornerFix& f = left_fx[p];
         const size_t from = props[p].from;
         const float step_px = props[p].step_px;
         // An edge neighbour is of the other kind than the corner it continues from; found near
@@ -1042,15 +1061,17 @@ void Tracker::Impl::extend(const cv::Mat* img[2]) {
     }
     if (left_ok.empty())
         return;
-    std::vector<XCornerFix> right_fx;
+    auto& right_fx = ext_right_fix;
     if (!refine_xcorners(*img[1], right_where, radius, right_fx, prm.xcorner))
         return;
-    std::vector<cv::Point2i> grid;  // copied only when a corner joins
-    std::vector<cv::Point2d> one(1);
+    // Copied only when a corner joins (the lattice grows: a new topology is made anyway).
+    std::vector<cv::Point2i> grid;
+    auto& one = ext_one;
+    one.resize(1);
     for (size_t q = 0; q < left_ok.size(); ++q) {
         const size_t p = left_ok[q];
         const size_t from = props[p].from;
-        const XCornerFix* f2[2] = {&fx[0][p], &right_fx[q]};
+        const XCornerFix* f2[2] = {&left_fx[p], &right_fx[q]};
         if (!f2[1]->found || same_kind(f2[1]->corner.bright_angle, vt.view[1].bright_angle[from]))
             continue;
         cv::Point2d nmz[2];
