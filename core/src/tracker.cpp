@@ -155,6 +155,7 @@ struct Tracker::Impl {
         std::vector<cv::Point3d> pos_mm;       // measured (state 0) or estimated (1, 2) [mm]
     };
     VertexFrame cur;
+
     // A fix is this vertex's corner if it is of the kind last seen there (or, before any was seen,
     // of the rest pose's polarity).
     bool kind_ok(int v, size_t i, const XCornerFix& f) const {
@@ -166,6 +167,7 @@ struct Tracker::Impl {
         return vt.view[size_t(v)].polarity[i] == 0 ||
                f.corner.polarity == vt.view[size_t(v)].polarity[i];
     }
+
     struct ExtendWait {
         uint64_t next = 0;  // frame from which the position is searched again
         uint8_t fails = 0;
@@ -187,6 +189,7 @@ struct Tracker::Impl {
     std::vector<cv::Point2f> ext_right_where;           // and their right view predictions [px]
     std::vector<XCornerFix> ext_right_fix;              // per ext_left_ok: right view search
     std::vector<cv::Point2d> ext_one;                   // one point to normalize
+
     std::array<cv::Mat, 2> prev_img;  // for the optical-flow fallback, half resolution
     cv::Mat cur_half;
 
