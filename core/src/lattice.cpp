@@ -199,9 +199,11 @@ int32_t Lattice::find(cv::Point2i q) const {
 
 Result<Lattice> build_lattice(const std::vector<LatticePoint>& pts, const LatticeParams& prm) {
     if (pts.size() < prm.min_corners) {
-        return make_error(Errc::not_found, "no fabric: " + std::to_string(pts.size()) +
-                                               " corners detected, at least " +
-                                               std::to_string(prm.min_corners) + " needed");
+        return make_error(Errc::not_found,
+                          "no fabric: " + std::to_string(pts.size()) +
+                              " corners detected, at least " + std::to_string(prm.min_corners) +
+                              " needed",
+                          int(RestFailure::no_fabric));
     }
     const Knn knn = nearest(pts, prm);
     // Seeds ranked by how regular their neighbourhood is, preferring the middle of the points.
@@ -224,7 +226,8 @@ Result<Lattice> build_lattice(const std::vector<LatticePoint>& pts, const Lattic
         }
     }
     if (seeds.empty())
-        return make_error(Errc::not_found, "no fabric: no corner has a regular 4-neighbourhood");
+        return make_error(Errc::not_found, "no fabric: no corner has a regular 4-neighbourhood",
+                          int(RestFailure::no_fabric));
     std::sort(seeds.begin(), seeds.end(),
               [](const Seed& x, const Seed& y) { return x.score < y.score; });
 
@@ -240,9 +243,11 @@ Result<Lattice> build_lattice(const std::vector<LatticePoint>& pts, const Lattic
             break;  // already most of the points
     }
     if (best_count < prm.min_corners) {
-        return make_error(Errc::not_found, "no fabric: only " + std::to_string(best_count) +
-                                               " corners link into a grid, at least " +
-                                               std::to_string(prm.min_corners) + " needed");
+        return make_error(Errc::not_found,
+                          "no fabric: only " + std::to_string(best_count) +
+                              " corners link into a grid, at least " +
+                              std::to_string(prm.min_corners) + " needed",
+                          int(RestFailure::too_few_corners));
     }
     // Keep only corners that belong to a whole square (all four corners linked). A clutter point
     // that happened to lie where the grid predicted a corner beyond the fabric's edge hangs off
@@ -265,9 +270,11 @@ Result<Lattice> build_lattice(const std::vector<LatticePoint>& pts, const Lattic
         }
     }
     if (best.cell.size() < prm.min_corners) {
-        return make_error(Errc::not_found, "no fabric: only " + std::to_string(best.cell.size()) +
-                                               " corners form whole squares, at least " +
-                                               std::to_string(prm.min_corners) + " needed");
+        return make_error(Errc::not_found,
+                          "no fabric: only " + std::to_string(best.cell.size()) +
+                              " corners form whole squares, at least " +
+                              std::to_string(prm.min_corners) + " needed",
+                          int(RestFailure::too_few_corners));
     }
     Lattice out;
     for (const auto& [uv, i] : best.cell) {

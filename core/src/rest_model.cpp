@@ -89,7 +89,8 @@ Result<RestModel> build_rest_model(const std::array<std::vector<LatticePoint>, 2
         d.corners[v] = corners[size_t(v)].size();
         auto lat = build_lattice(corners[size_t(v)], prm.lattice);
         if (!lat)
-            return make_error(lat.error().code, view_name(v) + ": " + lat.error().message);
+            return make_error(lat.error().code, view_name(v) + ": " + lat.error().message,
+                              lat.error().detail);
         ViewLattice& vl = views[size_t(v)];
         vl.lattice = std::move(*lat);
         d.lattice[v] = vl.lattice.uv.size();
@@ -194,7 +195,8 @@ Result<RestModel> build_rest_model(const std::array<std::vector<LatticePoint>, 2
     if (scored.empty()) {
         return make_error(Errc::not_found,
                           "stereo registration failed: no corner of the left lattice has a match "
-                          "on its epipolar line in the right view (check calib.yml)");
+                          "on its epipolar line in the right view (check calib.yml)",
+                          int(RestFailure::registration_failed));
     }
     std::sort(scored.begin(), scored.end(),
               [](const Candidate& a, const Candidate& b) { return a.score > b.score; });
@@ -207,14 +209,16 @@ Result<RestModel> build_rest_model(const std::array<std::vector<LatticePoint>, 2
         return make_error(Errc::not_found,
                           "stereo registration failed: " + std::to_string(best.matched) +
                               " corners matched, their edges do not fit " +
-                              std::to_string(square_mm) + " mm squares (fabric.yml square_mm?)");
+                              std::to_string(square_mm) + " mm squares (fabric.yml square_mm?)",
+                          int(RestFailure::registration_failed));
     }
     if (d.runner_up_score > prm.ambiguity_ratio * best.score) {
         return make_error(Errc::unavailable,
                           "stereo registration ambiguous: two lattice offsets fit the fabric "
                           "almost equally (scores " +
                               std::to_string(best.score) + " and " +
-                              std::to_string(d.runner_up_score) + ")");
+                              std::to_string(d.runner_up_score) + ")",
+                          int(RestFailure::registration_ambiguous));
     }
 
     RestModel m;

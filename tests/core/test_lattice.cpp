@@ -112,6 +112,7 @@ TEST(Lattice, NoFabricIsAnError) {
     auto r = build_lattice(few, {});
     ASSERT_FALSE(r.ok());
     EXPECT_NE(r.error().message.find("no fabric"), std::string::npos);
+    EXPECT_EQ(rest_failure(r.error()), RestFailure::no_fabric);
     // Random points: nothing grid-like.
     std::mt19937_64 rng(9);
     std::uniform_real_distribution<float> ux(0, 1456), uy(0, 1088);

@@ -117,11 +117,13 @@ TEST(RestModel, WrongSquareSizeOrNoFabricFails) {
     auto wrong = build_rest_model(t.corners, c, 60, {});
     ASSERT_FALSE(wrong.ok());
     EXPECT_NE(wrong.error().message.find("do not fit"), std::string::npos) << wrong.error().message;
+    EXPECT_EQ(rest_failure(wrong.error()), RestFailure::registration_failed);
     std::array<std::vector<LatticePoint>, 2> none;
     auto empty = build_rest_model(none, c, 20, {});
     ASSERT_FALSE(empty.ok());
     EXPECT_NE(empty.error().message.find("left view: no fabric"), std::string::npos)
         << empty.error().message;
+    EXPECT_EQ(rest_failure(empty.error()), RestFailure::no_fabric);
 }
 
 }  // namespace

@@ -13,6 +13,21 @@
 
 namespace skincap::core {
 
+// Why no lattice or rest model could be made from a pair, in Error::detail (build_lattice,
+// rest_model_from_images): callers act on the kind, the message says the details.
+enum class RestFailure : int {
+    unknown = 0,             // anything else (bad arguments, the tracker refusing the model)
+    no_fabric,               // too few corners detected, or none with a regular neighbourhood
+    too_few_corners,         // corners seen, but too few of them link into a grid
+    registration_ambiguous,  // two stereo offsets fit almost equally
+    registration_failed,     // no stereo offset fits
+};
+inline RestFailure rest_failure(const Error& e) {
+    return e.detail >= 1 && e.detail <= int(RestFailure::registration_failed)
+               ? RestFailure(e.detail)
+               : RestFailure::unknown;
+}
+
 struct LatticePoint {
     cv::Point2f pos_px;
     // Saddle polarity (+1/-1: which diagonal is dark), 0 if unknown. Edge neighbours on a checker

@@ -24,10 +24,12 @@ const char* errc_name(Errc code);
 struct Error {
     Errc code = Errc::internal;
     std::string message;
+    // A module's own finer kind, for callers that act on it (e.g. core::RestFailure); 0: none.
+    int detail = 0;
 };
 
-inline Error make_error(Errc code, std::string message) {
-    return Error{code, std::move(message)};
+inline Error make_error(Errc code, std::string message, int detail = 0) {
+    return Error{code, std::move(message), detail};
 }
 
 // A value or an Error. Deliberately small: the standard's std::expected needs C++23.
