@@ -176,9 +176,10 @@ DaemonConfig parse(const YAML::Node& root) {
               section(n, k,
                       {{"role",
                         [&](auto& v, auto& kk) {
-                            s.role = text(v, kk);
-                            if (s.role != "master" && s.role != "slave")
-                                throw Bad{kk, "must be master or slave, got '" + s.role + "'"};
+                            const std::string role = text(v, kk);
+                            if (role != "master" && role != "slave")
+                                throw Bad{kk, "must be master or slave, got '" + role + "'"};
+                            s.role = role == "master" ? TriggerRole::master : TriggerRole::slave;
                         }},
                        {"chip", [&](auto& v, auto& kk) { s.chip = text(v, kk); }},
                        {"line", [&](auto& v, auto& kk) { s.line = u32(v, kk, 0, 1023); }},
@@ -279,9 +280,10 @@ DaemonConfig parse(const YAML::Node& root) {
           [&](const YAML::Node& n, const std::string& k) { c.record_at_start = flag(n, k); }},
          {"record_format",
           [&](const YAML::Node& n, const std::string& k) {
-              c.record_format = text(n, k);
-              if (c.record_format != "png" && c.record_format != "pgm")
-                  throw Bad{k, "must be png or pgm, got '" + c.record_format + "'"};
+              const std::string format = text(n, k);
+              if (format != "png" && format != "pgm")
+                  throw Bad{k, "must be png or pgm, got '" + format + "'"};
+              c.record_format = format == "pgm" ? RecordFormat::pgm : RecordFormat::png;
           }},
          {"health_period_ms",
           [&](const YAML::Node& n, const std::string& k) {

@@ -61,6 +61,7 @@ struct RestRequest {
     int64_t deadline_ns = INT64_MAX;  // fails when nothing was learned by then
     uint64_t tries = 0;
     std::string last_error;
+    core::RestFailure last_failure = core::RestFailure::unknown;
 };
 
 double mean(const std::vector<int64_t>& v) {
@@ -78,14 +79,19 @@ int64_t pct(std::vector<int64_t> v, double p) {
     return v[k];
 }
 
-// The core's rest-model errors (core/src/rest_model.cpp, lattice.cpp) in the technician's terms.
-std::string rest_reason(const std::string& message) {
-    if (message.find("ambiguous") != std::string::npos)
-        return "stereo registration ambiguous";
-    if (message.find("no fabric: only") != std::string::npos)
-        return "too few corners";
-    if (message.find("no fabric") != std::string::npos)
-        return "no fabric seen";
+// The kind of a core rest-model error (core::RestFailure) in the technician's terms.
+std::string rest_reason(core::RestFailure kind) {
+    switch (kind) {
+        case core::RestFailure::registration_ambiguous:
+            return "stereo registration ambiguous";
+        case core::RestFailure::too_few_corners:
+            return "too few corners";
+        case core::RestFailure::no_fabric:
+            return "no fabric seen";
+        case core::RestFailure::registration_failed:
+        case core::RestFailure::unknown:
+            break;
+    }
     return "stereo registration failed";
 }
 
@@ -306,7 +312,7 @@ Status Pipeline::Impl::build_hardware() {
         return st;
     hal::gpiod::GpiodTriggerConfig tc;
     tc.chip = cfg.trigger.chip;
-    (cfg.trigger.role == "master" ? tc.output_line : tc.input_line) =
+    (cfg.trigger.role == TriggerRole::master ? tc.output_line : tc.input_line) =
         std::to_string(cfg.trigger.line);
     auto t = hal::gpiod::GpiodTrigger::open(tc);
     if (!t)
@@ -488,6 +494,7 @@ bool Pipeline::Impl::try_rest(const hal::StereoFrame& p, std::unique_ptr<core::T
                                           {}, {});
     std::unique_ptr<core::Tracker> fresh;
     std::string error;
+    core::RestFailure failure = core::RestFailure::unknown;
     if (r) {
         auto t = core::Tracker::create(*r, calib, {});
         if (t)
@@ -496,6 +503,7 @@ bool Pipeline::Impl::try_rest(const hal::StereoFrame& p, std::unique_ptr<core::T
             error = t.error().message;
     } else {
         error = r.error().message;
+        failure = core::rest_failure(r.error());
     }
     const int64_t now = clock.now_ns();
     if (!fresh) {
@@ -504,11 +512,12 @@ bool Pipeline::Impl::try_rest(const hal::StereoFrame& p, std::unique_ptr<core::T
             std::lock_guard<std::mutex> lock(mu);
             ++rest_req.tries;
             rest_req.last_error = error;
+            rest_req.last_failure = failure;
             give_up = now >= rest_req.deadline_ns;
         }
         if (give_up) {
             RestOutcome o;
-            o.reason = rest_reason(error);
+            o.reason = rest_reason(failure);
             o.message = error;
             spdlog::warn("rest pose: {} ({})", o.reason, error);
             finish_rest(req.id, std::move(o));
@@ -574,7 +583,7 @@ void Pipeline::Impl::core_loop() {
             std::unique_lock<std::mutex> lock(mu);
             if (rest_req.active && rest_req.id != 0 && now >= rest_req.deadline_ns) {
                 RestOutcome o;
-                o.reason = rest_req.tries ? rest_reason(rest_req.last_error) : "no frames";
+                o.reason = rest_req.tries ? rest_reason(rest_req.last_failure) : "no frames";
                 o.message = rest_req.tries ? rest_req.last_error : "no pair was captured";
                 const uint64_t id = rest_req.id;
                 lock.unlock();
@@ -633,6 +642,8 @@ void Pipeline::Impl::core_loop() {
                 uint32_t(pairing.dropped_missing_left + pairing.dropped_missing_right +
                          pairing.dropped_missing_both + pairing.unmatched_frames + pairing.late);
         }
+        // Slots the trigger woke too late for (skipped): the wire's late trigger edges.
+        meta.late_triggers = uint32_t(trigger->counters().missed_slots);
         const bool stream = streaming;
         const bool sent = stream && publisher->publish(mesh, meta);
         publisher->poll_announce(clock.now_ns());
@@ -897,7 +908,8 @@ Status Pipeline::start_take(const std::string& name, bool record, bool stream) {
             return make_error(Errc::unavailable,
                               "take '" + name + "' exists on the box (" + dir.string() + ")");
         core::TakeWriterOptions wo;
-        wo.format = m.cfg.record_format == "pgm" ? core::ImageFormat::pgm : core::ImageFormat::png;
+        wo.format = m.cfg.record_format == RecordFormat::pgm ? core::ImageFormat::pgm
+                                                             : core::ImageFormat::png;
         auto made = core::TakeWriter::create(dir, m.calib, m.fabric, wo);
         if (!made)
             return make_error(made.error().code, "take '" + name + "': " + made.error().message);
@@ -990,7 +1002,7 @@ Health Pipeline::health() const {
     }
     const auto l = m.rig->camera(0).counters(), r = m.rig->camera(1).counters();
     const auto t = m.trigger->counters();
-    out.triggers = m.cfg.trigger.role == "master" ? t.pulses : t.edges;
+    out.triggers = m.cfg.trigger.role == TriggerRole::master ? t.pulses : t.edges;
     out.trigger_missed = t.missed_slots;
     out.frames_left = l.frames;
     out.frames_right = r.frames;

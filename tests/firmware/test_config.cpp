@@ -49,7 +49,7 @@ TEST(DaemonConfig, ReadsEveryKind) {
     EXPECT_EQ(c->cameras.left, "imx296");
     EXPECT_EQ(c->cameras.exposure_us, 2000u);
     EXPECT_DOUBLE_EQ(c->cameras.gain, 2.5);
-    EXPECT_EQ(c->trigger.role, "slave");
+    EXPECT_EQ(c->trigger.role, TriggerRole::slave);
     EXPECT_EQ(c->trigger.line, 4u);
     EXPECT_DOUBLE_EQ(c->trigger.rate_hz, 30);
     EXPECT_EQ(c->stream.destination, "239.1.2.3:9000");

@@ -13,6 +13,11 @@
 namespace skincap::firmware {
 
 enum class Backend { sim, hardware };
+enum class TriggerRole {
+    master,
+    slave
+};                                     // master: drive the line; slave: timestamp an external one
+enum class RecordFormat { png, pgm };  // take frames: png (small) or pgm (fast)
 
 struct SimSection {
     std::string scenario = "occlusion";  // core::Scenario name
@@ -45,7 +50,7 @@ struct CamerasSection {
 };
 
 struct TriggerSection {
-    std::string role = "master";  // master: drive the line; slave: timestamp an external one
+    TriggerRole role = TriggerRole::master;
     std::string chip = "gpiochip0";
     uint32_t line = 17;
     double rate_hz = 60.0;
@@ -106,11 +111,11 @@ struct DaemonConfig {
     PanelSection panel;
     double fabric_square_mm = 20.0;  // the suit's checker square at rest (hardware) [mm]
     std::filesystem::path state_dir = "/var/lib/skincap";  // rest model, tracking state
-    std::filesystem::path record_dir;   // takes go below it ("": this box cannot record)
-    bool record_at_start = false;       // a take named BOX-UTCSTAMP from start to stop
-    std::string record_format = "png";  // take frames: png (small) or pgm (fast)
-    uint32_t health_period_ms = 5000;   // health line to the journal and STATUS=
-    uint64_t max_frames = 0;  // stop after this many trigger pulses (0: run until SIGTERM)
+    std::filesystem::path record_dir;  // takes go below it ("": this box cannot record)
+    bool record_at_start = false;      // a take named BOX-UTCSTAMP from start to stop
+    RecordFormat record_format = RecordFormat::png;
+    uint32_t health_period_ms = 5000;  // health line to the journal and STATUS=
+    uint64_t max_frames = 0;           // stop after this many trigger pulses (0: run until SIGTERM)
 };
 
 // Parses text (origin names it in messages). Errors: invalid_argument naming origin and key.
