@@ -1,5 +1,5 @@
 # skincapd, the daemon on the box, and skincap_firmware, its pipeline as a library (the daemon's
-# main and the tests link it). Builds on core, hal (and its sim backend), net; libsystemd for
+# main and the tests link it). Builds on core, hal (the board: sim or devices), net; libsystemd for
 # sd_notify, yaml-cpp for the configuration, spdlog for the journal.
 
 # The configuration parser alone: also built by the fuzz tree.
@@ -11,22 +11,38 @@ if(SKINCAP_FUZZ)
   return()
 endif()
 
-add_library(skincap_firmware STATIC src/pipeline.cpp src/controller.cpp src/take_name.cpp)
-# The controller: the control channel's requests (net codec, server) and the panel (hal gpiod's
-# button and LED, also on sim lines).
-target_link_libraries(skincap_firmware PUBLIC skincap_firmware_config skincap_hal skincap_hal_sim
-                                              skincap_hal_gpiod skincap_net_udp
-                                              skincap_net_control spdlog::spdlog)
+# The pipeline on a hal::Board, cut along its concerns: rest capture, take recorder, state store,
+# health. The controller: the control channel's requests (net codec, server) and the panel (hal
+# gpiod's button and LED, also on sim lines).
+add_library(skincap_firmware STATIC
+  src/pipeline.cpp
+  src/pipeline_stats.cpp
+  src/health.cpp
+  src/rest_capture.cpp
+  src/take_recorder.cpp
+  src/state_store.cpp
+  src/controller.cpp
+  src/take_name.cpp
+)
+target_link_libraries(skincap_firmware PUBLIC skincap_firmware_config skincap_hal skincap_hal_gpiod
+                                              skincap_net_udp skincap_net_control spdlog::spdlog)
 skincap_component(skincap_firmware)
+
+# The one place the backend is chosen: the configuration -> a hal::Board (sim, or the devices when
+# both device backends are built).
+add_library(skincap_firmware_board STATIC src/make_board.cpp)
+target_link_libraries(skincap_firmware_board PUBLIC skincap_firmware_config skincap_hal_sim
+                                             PRIVATE spdlog::spdlog)
+skincap_component(skincap_firmware_board)
 if(SKINCAP_WITH_LIBCAMERA AND SKINCAP_WITH_GPIOD)
-  target_link_libraries(skincap_firmware PUBLIC skincap_hal_libcamera skincap_hal_gpiod)
-  target_compile_definitions(skincap_firmware PRIVATE SKINCAP_HAVE_DEVICES=1)
+  target_link_libraries(skincap_firmware_board PRIVATE skincap_hal_device)
+  target_compile_definitions(skincap_firmware_board PRIVATE SKINCAP_HAVE_DEVICES=1)
 else()
-  target_compile_definitions(skincap_firmware PRIVATE SKINCAP_HAVE_DEVICES=0)
+  target_compile_definitions(skincap_firmware_board PRIVATE SKINCAP_HAVE_DEVICES=0)
 endif()
 
 add_executable(skincapd skincapd.cpp)
-target_link_libraries(skincapd PRIVATE skincap_firmware CLI11::CLI11 PkgConfig::SYSTEMD yaml-cpp)
+target_link_libraries(skincapd PRIVATE skincap_firmware skincap_firmware_board CLI11::CLI11 PkgConfig::SYSTEMD yaml-cpp)
 skincap_component(skincapd)
 install(TARGETS skincapd RUNTIME DESTINATION bin)
 install(FILES skincapd.yml DESTINATION /etc/skincap)

@@ -12,6 +12,7 @@
 #include <optional>
 #include <string>
 #include <thread>
+#include <variant>
 
 #include <spdlog/spdlog.h>
 #include <systemd/sd-daemon.h>
@@ -20,6 +21,7 @@
 
 #include "skincap/firmware/config.hpp"
 #include "skincap/firmware/controller.hpp"
+#include "skincap/firmware/make_board.hpp"
 #include "skincap/firmware/pipeline.hpp"
 #include "skincap/hal/gpiod/panel.hpp"
 #include "skincap/net/control_server.hpp"
@@ -58,42 +60,10 @@ bool write_summary(const std::filesystem::path& file, const firmware::Health& h,
     e << YAML::Key << "long_presses" << YAML::Value << oc.long_presses;
     e << YAML::EndMap;
     e << YAML::Key << "seconds" << YAML::Value << seconds;
-    e << YAML::Key << "triggers" << YAML::Value << h.triggers;
-    e << YAML::Key << "trigger_missed" << YAML::Value << h.trigger_missed;
-    e << YAML::Key << "frames_left" << YAML::Value << h.frames_left;
-    e << YAML::Key << "frames_right" << YAML::Value << h.frames_right;
-    e << YAML::Key << "camera_drops" << YAML::Value << h.camera_drops;
-    e << YAML::Key << "camera_restarts" << YAML::Value << h.camera_restarts;
-    e << YAML::Key << "paired" << YAML::Value << h.paired;
-    e << YAML::Key << "unpaired" << YAML::Value << h.unpaired;
-    e << YAML::Key << "core_drops" << YAML::Value << h.pairs_dropped;
-    e << YAML::Key << "untracked" << YAML::Value << h.untracked;
-    e << YAML::Key << "tracked" << YAML::Value << h.tracked;
-    e << YAML::Key << "track_errors" << YAML::Value << h.track_errors;
-    e << YAML::Key << "published" << YAML::Value << h.published;
-    e << YAML::Key << "publish_failures" << YAML::Value << h.publish_failures;
-    e << YAML::Key << "unstreamed" << YAML::Value << h.unstreamed;
-    e << YAML::Key << "recorded" << YAML::Value << h.recorded;
-    e << YAML::Key << "record_dropped" << YAML::Value << h.record_dropped;
-    e << YAML::Key << "record_errors" << YAML::Value << h.record_errors;
-    e << YAML::Key << "latency_p50_ms" << YAML::Value << double(h.latency_p50_ns) / 1e6;
-    e << YAML::Key << "latency_p99_ms" << YAML::Value << double(h.latency_p99_ns) / 1e6;
-    e << YAML::Key << "latency_max_ms" << YAML::Value << double(h.latency_max_ns) / 1e6;
-    e << YAML::Key << "latency_mean_ms" << YAML::Value << double(h.latency_mean_ns) / 1e6;
-    e << YAML::Key << "trigger_to_capture_ms" << YAML::Value
-      << double(h.trigger_to_capture_ns) / 1e6;
-    e << YAML::Key << "track_ms_mean" << YAML::Value << h.track_ms_mean;
-    e << YAML::Key << "rest_from_state" << YAML::Value << h.rest_from_state;
-    e << YAML::Key << "tracking_from_state" << YAML::Value << h.tracking_from_state;
-    e << YAML::Key << "state_saves" << YAML::Value << h.state_saves;
-    e << YAML::Key << "rest_vertices" << YAML::Value << h.rest_vertices;
-    e << YAML::Key << "rest_attempts" << YAML::Value << h.rest_attempts;
-    e << YAML::Key << "rest_failures" << YAML::Value << h.rest_failures;
-    e << YAML::Key << "vertices" << YAML::Value << h.vertices;
-    e << YAML::Key << "scored_frames" << YAML::Value << h.scored_frames;
-    e << YAML::Key << "state0_rmse_mm" << YAML::Value << h.state0_rmse_mm;
-    e << YAML::Key << "coverage" << YAML::Value << h.coverage;
-    e << YAML::Key << "identity_errors" << YAML::Value << h.identity_errors;
+    for (const auto& f : firmware::health_fields()) {
+        e << YAML::Key << f.key << YAML::Value;
+        std::visit([&e](auto v) { e << v; }, f.get(h));
+    }
     e << YAML::EndMap;
     const auto tmp = file.string() + ".tmp";
     FILE* f = std::fopen(tmp.c_str(), "w");
@@ -175,7 +145,11 @@ int run(int argc, char** argv) {
     pthread_sigmask(SIG_BLOCK, &sigs, nullptr);
 
     sd_notify(0, "STATUS=starting (building the pipeline)");
-    auto pipeline = firmware::Pipeline::create(*cfg);
+    // A tracker snapshot's age is taken now, not after the board's start-up (the sim prerenders).
+    const auto started_at = std::filesystem::file_time_type::clock::now();
+    auto board = firmware::make_board(*cfg);
+    auto pipeline = board ? firmware::Pipeline::create(*cfg, std::move(*board), started_at)
+                          : Result<std::unique_ptr<firmware::Pipeline>>(board.error());
     if (!pipeline) {
         spdlog::error("{}", pipeline.error().message);
         sd_notifyf(0, "STATUS=failed: %s", pipeline.error().message.c_str());
@@ -274,17 +248,17 @@ int run(int argc, char** argv) {
             logged_tracking = true;
             spdlog::info("first mesh frame published {:.3f} s after start ({})",
                          double(now - t_start) / 1e9,
-                         h.tracking_from_state ? "tracking resumed from the state dir"
-                         : h.rest_from_state   ? "rest model from the state dir"
-                                               : "new rest pose");
+                         h.rest.tracking_from_state ? "tracking resumed from the state dir"
+                         : h.rest.from_state        ? "rest model from the state dir"
+                                                    : "new rest pose");
         }
-        if (h.paired != last_paired) {
-            last_paired = h.paired;
+        if (h.capture.paired != last_paired) {
+            last_paired = h.capture.paired;
             last_progress = now;
         }
         // The watchdog is fed only while frames keep coming (or during the first seconds): a
         // pipeline that hangs gets the daemon restarted by systemd.
-        const bool alive = now - last_progress < 3'000'000'000LL || h.paired == 0;
+        const bool alive = now - last_progress < 3'000'000'000LL || h.capture.paired == 0;
         if (watchdog && alive && now >= next_ping) {
             sd_notify(0, "WATCHDOG=1");
             next_ping = now + int64_t(watchdog_us) * 500;  // half the period

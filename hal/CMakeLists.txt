@@ -21,3 +21,7 @@ endif()
 if(SKINCAP_WITH_GPIOD)
   add_subdirectory(gpiod)
 endif()
+# The box's board: both device backends.
+if(SKINCAP_WITH_LIBCAMERA AND SKINCAP_WITH_GPIOD)
+  add_subdirectory(device)
+endif()

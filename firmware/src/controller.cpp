@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <fstream>
+#include <variant>
 
 #include <spdlog/spdlog.h>
 
@@ -16,29 +17,13 @@ using hal::gpiod::LedPattern;
 using net::control::Reply;
 using nlohmann::json;
 
+// The status's health: the fields of the health table marked for it.
 json health_json(const Health& h) {
-    return json{{"triggers", h.triggers},
-                {"trigger_missed", h.trigger_missed},
-                {"frames_left", h.frames_left},
-                {"frames_right", h.frames_right},
-                {"camera_drops", h.camera_drops},
-                {"camera_restarts", h.camera_restarts},
-                {"paired", h.paired},
-                {"unpaired", h.unpaired},
-                {"core_drops", h.pairs_dropped},
-                {"untracked", h.untracked},
-                {"tracked", h.tracked},
-                {"track_errors", h.track_errors},
-                {"published", h.published},
-                {"publish_failures", h.publish_failures},
-                {"recorded", h.recorded},
-                {"record_dropped", h.record_dropped},
-                {"record_errors", h.record_errors},
-                {"vertices", h.vertices},
-                {"track_ms_mean", h.track_ms_mean},
-                {"latency_p50_ms", double(h.latency_p50_ns) / 1e6},
-                {"latency_p99_ms", double(h.latency_p99_ns) / 1e6},
-                {"latency_max_ms", double(h.latency_max_ns) / 1e6}};
+    json out = json::object();
+    for (const auto& f : health_fields())
+        if (f.in_status)
+            std::visit([&](auto v) { out[f.key] = v; }, f.get(h));
+    return out;
 }
 
 // Files of a take, relative to its folder, in a stable order.
@@ -71,18 +56,18 @@ Controller::~Controller() {
 json Controller::state_json() const {
     const Health h = pipeline_.health();
     json rest = nullptr;
-    if (h.rest_vertices > 0)
-        rest = json{{"vertices", h.rest_vertices},
-                    {"mu_mm", h.rest_mu_mm},
-                    {"sigma_mm", h.rest_sigma_mm},
-                    {"from_state", h.rest_from_state},
-                    {"tracking_from_state", h.tracking_from_state}};
+    if (h.rest.vertices > 0)
+        rest = json{{"vertices", h.rest.vertices},
+                    {"mu_mm", h.rest.mu_mm},
+                    {"sigma_mm", h.rest.sigma_mm},
+                    {"from_state", h.rest.from_state},
+                    {"tracking_from_state", h.rest.tracking_from_state}};
     json s{{"mode", h.state},
            {"take", h.take},
            {"take_record", h.take_record},
            {"take_stream", h.take_stream},
-           {"stream", h.stream_destination},
-           {"streaming", h.streaming},
+           {"stream", h.stream.destination},
+           {"streaming", h.stream.streaming},
            {"rest", rest},
            {"led", hal::gpiod::led_pattern_name(led_pattern())},
            {"health", health_json(h)}};
@@ -358,8 +343,8 @@ void Controller::set_led(hal::gpiod::StatusLed* led) {
 void Controller::tick(int64_t now_ns) {
     const Health h = pipeline_.health();
     std::lock_guard<std::mutex> lock(mu_);
-    if (last_pair_change_ns_ < 0 || h.paired != last_paired_) {
-        last_paired_ = h.paired;
+    if (last_pair_change_ns_ < 0 || h.capture.paired != last_paired_) {
+        last_paired_ = h.capture.paired;
         last_pair_change_ns_ = now_ns;
     }
     if (rest_failed_.exchange(false))

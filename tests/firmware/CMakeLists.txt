@@ -2,7 +2,8 @@
 skincap_test(test_firmware_config SOURCES test_config.cpp LIBS skincap_firmware_config)
 # The controller on the sim pipeline in process (the sim lines for the panel). Heavy: it renders
 # the scene and runs the pipeline for seconds.
-skincap_test(test_controller SOURCES test_controller.cpp LIBS skincap_firmware LABELS heavy)
+skincap_test(test_controller SOURCES test_controller.cpp LIBS skincap_firmware skincap_firmware_board
+             LABELS heavy)
 # skincapd run as a program (with `skincap recv`): host trees only, like the tools' end-to-end tests.
 if(NOT CMAKE_CROSSCOMPILING)
   skincap_test(test_skincapd SOURCES test_skincapd.cpp LIBS skincap_core skincap_net yaml-cpp

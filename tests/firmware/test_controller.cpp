@@ -6,6 +6,7 @@
 
 #include <time.h>
 
+#include <atomic>
 #include <chrono>
 #include <fstream>
 #include <sstream>
@@ -15,7 +16,9 @@
 
 #include "../core/temp_dir.hpp"
 #include "skincap/core/take.hpp"
+#include "skincap/firmware/make_board.hpp"
 #include "skincap/hal/gpiod/lines.hpp"
+#include "skincap/hal/sim/sim_board.hpp"
 
 namespace skincap::firmware {
 namespace {
@@ -24,6 +27,15 @@ namespace fs = std::filesystem;
 using net::control::Reply;
 using net::control::Request;
 using nlohmann::json;
+
+// As skincapd builds it: the board the configuration names, the snapshot's age taken before.
+Result<std::unique_ptr<Pipeline>> make_pipeline(const DaemonConfig& cfg) {
+    const auto started_at = fs::file_time_type::clock::now();
+    auto board = make_board(cfg);
+    if (!board)
+        return board.error();
+    return Pipeline::create(cfg, std::move(*board), started_at);
+}
 
 int64_t mono_ns() {
     timespec ts{};
@@ -53,7 +65,7 @@ class ControllerTest : public ::testing::Test {
         cfg_.state_dir = dir_.path() / "state";
         cfg_.record_dir = dir_.path() / "takes";
         cfg_.stream.destination = "127.0.0.1:9";  // discard: nobody listens
-        auto p = Pipeline::create(cfg_);
+        auto p = make_pipeline(cfg_);
         ASSERT_TRUE(p.ok()) << p.error().message;
         pipeline_ = std::move(*p);
         ASSERT_TRUE(pipeline_->start().ok());
@@ -88,8 +100,8 @@ TEST_F(ControllerTest, RestStartStopTakesFetch) {
     EXPECT_TRUE(r.body["state"]["rest"].is_null());
     EXPECT_EQ(r.body["state"]["stream"], "127.0.0.1:9");
     // Tracking needs a rest pose: nothing is tracked before.
-    ASSERT_TRUE(eventually([&] { return pipeline_->health().paired >= 5; }));
-    EXPECT_EQ(pipeline_->health().tracked, 0u);
+    ASSERT_TRUE(eventually([&] { return pipeline_->health().capture.paired >= 5; }));
+    EXPECT_EQ(pipeline_->health().core.tracked, 0u);
 
     r = call("rest", {{"countdown_s", 0.2}});
     ASSERT_TRUE(r.ok) << r.error;
@@ -101,7 +113,7 @@ TEST_F(ControllerTest, RestStartStopTakesFetch) {
     EXPECT_LT(res["sigma_mm"].get<double>(), 0.5);
     EXPECT_EQ(r.body["state"]["mode"], "tracking");
     EXPECT_TRUE(fs::exists(cfg_.state_dir / "rest_model.yml"));
-    ASSERT_TRUE(eventually([&] { return pipeline_->health().tracked >= 5; }));
+    ASSERT_TRUE(eventually([&] { return pipeline_->health().core.tracked >= 5; }));
     EXPECT_TRUE(call("rest", {{"countdown_s", 31}}).error.find("countdown_s") != std::string::npos);
 
     r = call("start", {{"name", "t1"}});
@@ -116,7 +128,7 @@ TEST_F(ControllerTest, RestStartStopTakesFetch) {
     EXPECT_FALSE(r.ok);
     EXPECT_NE(r.error.find("stop it"), std::string::npos) << r.error;
     EXPECT_FALSE(call("files", {{"name", "t1"}}).ok);  // being recorded
-    ASSERT_TRUE(eventually([&] { return pipeline_->health().recorded >= 5; }));
+    ASSERT_TRUE(eventually([&] { return pipeline_->health().record.recorded >= 5; }));
 
     r = call("stop");
     ASSERT_TRUE(r.ok) << r.error;
@@ -207,7 +219,7 @@ TEST_F(ControllerTest, ButtonAndLedThroughTheSimLines) {
     press(150'000'000);
     ASSERT_TRUE(eventually([&] {
         ctl_->tick(mono_ns());
-        return pipeline_->health().rest_vertices > 0 &&
+        return pipeline_->health().rest.vertices > 0 &&
                ctl_->led_pattern() == hal::gpiod::LedPattern::tracking;
     })) << call("status").body.dump();
     EXPECT_TRUE(eventually([&] { return led_line->level(); }));  // tracking: steady on
@@ -219,7 +231,7 @@ TEST_F(ControllerTest, ButtonAndLedThroughTheSimLines) {
     })) << call("status").body.dump();
     const std::string take = call("status").body["state"]["take"];
     EXPECT_EQ(take.rfind("take-", 0), 0u) << take;
-    ASSERT_TRUE(eventually([&] { return pipeline_->health().recorded >= 3; }));
+    ASSERT_TRUE(eventually([&] { return pipeline_->health().record.recorded >= 3; }));
     press(900'000'000);
     ASSERT_TRUE(eventually([&] {
         ctl_->tick(mono_ns());
@@ -259,7 +271,7 @@ TEST(ControllerFaults, RestCaptureWithoutFramesFailsAndSaysWhy) {
     cfg.rest.attempt_ms = 300;
     cfg.state_dir = dir.path() / "state";
     cfg.stream.destination = "127.0.0.1:9";
-    auto p = Pipeline::create(cfg);
+    auto p = make_pipeline(cfg);
     ASSERT_TRUE(p.ok()) << p.error().message;
     ASSERT_TRUE((*p)->start().ok());
     Controller ctl(**p, cfg);
@@ -298,19 +310,19 @@ TEST(PipelineResume, SnapshotAgeIsItsAgeAtStart) {
     cfg.stream.destination = "127.0.0.1:9";
     cfg.max_frames = 30;
     {
-        auto p = Pipeline::create(cfg);
+        auto p = make_pipeline(cfg);
         ASSERT_TRUE(p.ok()) << p.error().message;
         ASSERT_TRUE((*p)->start().ok());
         ASSERT_TRUE(eventually([&] { return (*p)->finished(); }));
         ASSERT_TRUE((*p)->stop().ok());
-        EXPECT_GT((*p)->health().state_saves, 0u);
+        EXPECT_GT((*p)->health().rest.state_saves, 0u);
     }
     const fs::path snap = cfg.state_dir / "tracker_state.yml";
     ASSERT_TRUE(fs::exists(snap));
     cfg.tracking_state.resume_max_age_s = 6;
     auto resumed = [&](std::chrono::seconds age) {
         fs::last_write_time(snap, fs::file_time_type::clock::now() - age);
-        auto p = Pipeline::create(cfg);
+        auto p = make_pipeline(cfg);
         EXPECT_TRUE(p.ok()) << p.error().message;
         if (!p.ok())
             return false;
@@ -319,11 +331,143 @@ TEST(PipelineResume, SnapshotAgeIsItsAgeAtStart) {
         EXPECT_TRUE(eventually([&] { return (*p)->tracking(); }));
         const Health h = (*p)->health();
         EXPECT_TRUE((*p)->stop().ok());
-        EXPECT_TRUE(h.rest_from_state);
-        return h.tracking_from_state;
+        EXPECT_TRUE(h.rest.from_state);
+        return h.rest.tracking_from_state;
     };
     EXPECT_TRUE(resumed(std::chrono::seconds(5)));   // 5 s at start, 6.5 s once started
     EXPECT_FALSE(resumed(std::chrono::seconds(7)));  // too old: from the rest model
+}
+
+}  // namespace
+}  // namespace skincap::firmware
+
+namespace skincap::firmware {
+namespace {
+
+// A board built in the test: the sim board, its hooks counted. Every tracked mesh reaches
+// on_published, and the board's score is the health's.
+class CountingBoard final : public hal::Board {
+  public:
+    explicit CountingBoard(std::unique_ptr<hal::sim::SimBoard> sim) : sim_(std::move(sim)) {}
+    hal::StereoRig& cameras() override { return sim_->cameras(); }
+    hal::Trigger& trigger() override { return sim_->trigger(); }
+    hal::Clock& clock() override { return sim_->clock(); }
+    const core::StereoCalibration& calibration() const override { return sim_->calibration(); }
+    const core::FabricInfo& fabric() const override { return sim_->fabric(); }
+    Status start() override { return sim_->start(); }
+    Status stop() override { return sim_->stop(); }
+    bool train_finished() override { return sim_->train_finished(); }
+    void on_published(const core::MeshFrame& mesh, uint64_t trigger_seq) override {
+        ++published_;
+        sim_->on_published(mesh, trigger_seq);
+    }
+    std::optional<hal::BoardScore> score() const override {
+        hal::BoardScore s;
+        s.frames = published_;
+        s.coverage = 0.5;
+        return s;
+    }
+
+  private:
+    std::unique_ptr<hal::sim::SimBoard> sim_;
+    std::atomic<uint64_t> published_{0};
+};
+
+TEST(PipelineBoard, RunsOnAnInjectedBoard) {
+    test::TempDir dir("skincap_pipeline");
+    DaemonConfig cfg;
+    cfg.sim.prerender_frames = 12;
+    cfg.state_dir = dir.path() / "state";
+    cfg.stream.destination = "127.0.0.1:9";
+    cfg.max_frames = 180;  // 3 s: the rest pose is learned from the first pairs, then tracked
+    auto sc = sim_board_config(cfg);
+    ASSERT_TRUE(sc.ok()) << sc.error().message;
+    EXPECT_EQ(sc->pulses, 180u);
+    EXPECT_EQ(sc->scenario, core::Scenario::occlusion);
+    auto sim = hal::sim::SimBoard::create(*sc);
+    ASSERT_TRUE(sim.ok()) << sim.error().message;
+    auto p = Pipeline::create(cfg, std::make_unique<CountingBoard>(std::move(*sim)));
+    ASSERT_TRUE(p.ok()) << p.error().message;
+    ASSERT_TRUE((*p)->start().ok());
+    ASSERT_TRUE(eventually([&] { return (*p)->finished(); }));
+    ASSERT_TRUE((*p)->stop().ok());
+    const Health h = (*p)->health();
+    // The board's train in full: every slot driven or skipped (late on a loaded machine).
+    EXPECT_EQ(h.capture.triggers + h.capture.trigger_missed, 180u);
+    EXPECT_GT(h.core.tracked, 0u) << health_line(h);
+    EXPECT_EQ(h.score.frames, h.core.tracked);  // the hook saw every mesh, health the score
+    EXPECT_DOUBLE_EQ(h.score.coverage, 0.5);
+    EXPECT_EQ(h.mode, Mode::stopped);
+}
+
+TEST(PipelineBoard, NoBoardIsAnError) {
+    DaemonConfig cfg;
+    EXPECT_FALSE(Pipeline::create(cfg, nullptr).ok());
+}
+
+// The table's output, as the journal, STATUS= and the summary have always printed it.
+TEST(HealthTable, LineAndSummaryKeys) {
+    Health h;
+    h.state = "recording";
+    h.take = "t1";
+    h.capture = {1, 2, 3, 4, 5, 6, 7, 8, 9};
+    h.core.untracked = 10;
+    h.core.tracked = 11;
+    h.core.vertices = 12;
+    h.core.track_ms_mean = 1.234;
+    h.stream.published = 13;
+    h.stream.publish_failures = 14;
+    h.record = {15, 16, 17};
+    h.core.latency_p50_ns = 1'500'000;
+    h.core.latency_p99_ns = 2'250'000;
+    h.core.latency_max_ns = 3'130'000;
+    EXPECT_EQ(health_line(h),
+              "recording t1: triggers 1 (missed 2), frames 3/4, camera drops 5, restarts 6, "
+              "paired 7, unpaired 8, core drops 9, untracked 10, tracked 11 (12 vertices, 1.23 "
+              "ms), published 13, send failures 14, recorded 15 (dropped 16), latency p50 1.50 ms "
+              "p99 2.25 ms max 3.13 ms");
+    h.take.clear();
+    h.state = "idle";
+    EXPECT_EQ(health_line(h).substr(0, 16), "idle: triggers 1");
+    std::vector<std::string> keys;
+    for (const auto& f : health_fields())
+        keys.push_back(f.key);
+    const std::vector<std::string> summary = {"triggers",
+                                              "trigger_missed",
+                                              "frames_left",
+                                              "frames_right",
+                                              "camera_drops",
+                                              "camera_restarts",
+                                              "paired",
+                                              "unpaired",
+                                              "core_drops",
+                                              "untracked",
+                                              "tracked",
+                                              "track_errors",
+                                              "published",
+                                              "publish_failures",
+                                              "unstreamed",
+                                              "recorded",
+                                              "record_dropped",
+                                              "record_errors",
+                                              "latency_p50_ms",
+                                              "latency_p99_ms",
+                                              "latency_max_ms",
+                                              "latency_mean_ms",
+                                              "trigger_to_capture_ms",
+                                              "track_ms_mean",
+                                              "rest_from_state",
+                                              "tracking_from_state",
+                                              "state_saves",
+                                              "rest_vertices",
+                                              "rest_attempts",
+                                              "rest_failures",
+                                              "vertices",
+                                              "scored_frames",
+                                              "state0_rmse_mm",
+                                              "coverage",
+                                              "identity_errors"};
+    EXPECT_EQ(keys, summary);
 }
 
 }  // namespace

@@ -20,6 +20,7 @@
 #include "skincap/hal/clock.hpp"
 #include "skincap/hal/paired_capture.hpp"
 #include "skincap/hal/sim/scene_source.hpp"
+#include "skincap/hal/sim/sim_board.hpp"
 #include "skincap/hal/sim/sim_clock.hpp"
 #include "skincap/hal/sim/sim_rig.hpp"
 
@@ -46,44 +47,26 @@ struct SimArgs {
     double miss_prob = 0.0;
 };
 
-std::vector<uint64_t> every(uint32_t n, uint64_t offset, uint64_t total) {
-    std::vector<uint64_t> out;
-    for (uint64_t k = offset; n > 0 && k < total; k += n) {
-        out.push_back(k);
-    }
-    return out;
-}
-
-hal::sim::SimRigConfig rig_config(const SimArgs& a, const core::SuitScene& scene) {
-    hal::sim::SimRigConfig c;
-    c.mode.size_px = scene.config().image_size;
-    c.mode.exposure_us = a.exposure_us;
-    c.mode.buffer_count = 8;
-    c.train = hal::PulseTrain{a.fps, a.exposure_us, static_cast<uint64_t>(a.frames)};
-    c.trigger.faults.seed = a.seed;
-    c.trigger.faults.jitter_ns = static_cast<int64_t>(a.jitter_us * 1000.0);
-    c.trigger.faults.miss_probability = a.miss_prob;
-    const auto total = static_cast<uint64_t>(a.frames);
-    for (int v = 0; v < 2; ++v) {
-        auto& cam = v == 0 ? c.left : c.right;
-        cam.latency_ns = hal::kTriggerToTimestampNs;
-        cam.timestamp_jitter_ns = 20'000;
-        cam.faults.seed = a.seed * 2 + static_cast<uint64_t>(v) + 1;
-        cam.faults.drop_probability = a.drop_prob;
-        // Each camera drops every n-th frame, the right half a cycle later, so both sides show.
-        if (a.drop_every > 0) {
-            cam.faults.drop_triggers =
-                every(a.drop_every, a.drop_every - 1 + (v == 0 ? 0 : a.drop_every / 2), total);
-        }
-    }
+// The same sim-board configuration as skincapd's (hal::sim::sim_rig_config), stepped: frames are
+// handed over at their pulse (readout_ns -1).
+hal::sim::SimBoardConfig board_config(const SimArgs& a, core::Scenario scenario) {
+    hal::sim::SimBoardConfig c;
+    c.scenario = scenario;
+    c.seed = a.seed;
+    c.square_mm = a.square_mm;
+    c.rate_hz = a.fps;
+    c.exposure_us = a.exposure_us;
+    c.buffers = 8;
+    c.pulses = static_cast<uint64_t>(a.frames);
+    c.faults.drop_probability = a.drop_prob;
+    c.faults.drop_every = a.drop_every;
     if (a.stall_left > 0) {
-        c.left.faults.stall_at_trigger = total / 3;
-        c.left.faults.stall_triggers = a.stall_left;
+        c.faults.stall_left_at = static_cast<uint32_t>(c.pulses / 3);
+        c.faults.stall_frames = a.stall_left;
     }
-    if (a.late_every > 0) {
-        c.right.faults.late_triggers = every(a.late_every, a.late_every - 1, total);
-        c.right.faults.late_delay_ns = static_cast<int64_t>(1.5e9 / a.fps);
-    }
+    c.faults.late_every = a.late_every;
+    c.faults.jitter_us = a.jitter_us;
+    c.faults.miss_probability = a.miss_prob;
     return c;
 }
 
@@ -101,11 +84,8 @@ int run_sim(const SimArgs& a) {
     if (a.jitter_us * 2e3 >= 1e9 / a.fps) {
         throw std::runtime_error("--jitter-us must be below half the trigger period");
     }
-    core::SceneConfig sc;
-    sc.scenario = *scenario;
-    sc.seed = a.seed;
-    sc.square_mm = a.square_mm;
-    auto scene = core::SuitScene::create(sc);
+    const hal::sim::SimBoardConfig board = board_config(a, *scenario);
+    auto scene = core::SuitScene::create(hal::sim::sim_scene_config(board));
     if (!scene) {
         throw std::runtime_error("scene: " + scene.error().message);
     }
@@ -118,7 +98,8 @@ int run_sim(const SimArgs& a) {
     hal::sim::SimClock virtual_time(0);
     hal::Clock& clock = a.realtime ? static_cast<hal::Clock&>(wall) : virtual_time;
     hal::sim::SuitSceneSource source(*scene);
-    auto rig = hal::sim::SimRig::create(rig_config(a, *scene), source, clock);
+    auto rig = hal::sim::SimRig::create(hal::sim::sim_rig_config(board, scene->config().image_size),
+                                        source, clock);
     if (!rig) {
         throw std::runtime_error("sim rig: " + rig.error().message);
     }
