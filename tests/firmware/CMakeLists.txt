@@ -4,6 +4,8 @@ skincap_test(test_firmware_config SOURCES test_config.cpp LIBS skincap_firmware_
 # the scene and runs the pipeline for seconds.
 skincap_test(test_controller SOURCES test_controller.cpp LIBS skincap_firmware skincap_firmware_board
              LABELS heavy)
+# Also the pipeline's own parts (firmware/src), e.g. the rest failures in the technician's words.
+target_include_directories(test_controller PRIVATE ${PROJECT_SOURCE_DIR}/firmware/src)
 # skincapd run as a program (with `skincap recv`): host trees only, like the tools' end-to-end tests.
 if(NOT CMAKE_CROSSCOMPILING)
   skincap_test(test_skincapd SOURCES test_skincapd.cpp LIBS skincap_core skincap_net yaml-cpp

@@ -15,6 +15,8 @@
 #include <gtest/gtest.h>
 
 #include "../core/temp_dir.hpp"
+#include "rest_capture.hpp"
+#include "skincap/core/lattice.hpp"
 #include "skincap/core/take.hpp"
 #include "skincap/firmware/make_board.hpp"
 #include "skincap/hal/gpiod/lines.hpp"
@@ -468,6 +470,19 @@ TEST(HealthTable, LineAndSummaryKeys) {
                                               "coverage",
                                               "identity_errors"};
     EXPECT_EQ(keys, summary);
+}
+
+// Core's kind of rest failure, not its text, picks the technician's words.
+TEST(RestReason, FromCoresKind) {
+    EXPECT_STREQ(rest_reason(core::RestFailure::no_fabric), "no fabric seen");
+    EXPECT_STREQ(rest_reason(core::RestFailure::too_few_corners), "too few corners");
+    EXPECT_STREQ(rest_reason(core::RestFailure::registration_ambiguous),
+                 "stereo registration ambiguous");
+    EXPECT_STREQ(rest_reason(core::RestFailure::registration_failed), "stereo registration failed");
+    EXPECT_STREQ(rest_reason(core::RestFailure::unknown), "stereo registration failed");
+    auto none = core::build_lattice(std::vector<core::LatticePoint>(3), {});
+    ASSERT_FALSE(none.ok());
+    EXPECT_STREQ(rest_reason(core::rest_failure(none.error())), "no fabric seen");
 }
 
 }  // namespace
