@@ -2,7 +2,10 @@
 skincap_test(test_firmware_config SOURCES test_config.cpp LIBS skincap_firmware_config)
 # The controller on the sim pipeline in process (the sim lines for the panel). Heavy: it renders
 # the scene and runs the pipeline for seconds.
-skincap_test(test_controller SOURCES test_controller.cpp LIBS skincap_firmware LABELS heavy)
+skincap_test(test_controller SOURCES test_controller.cpp LIBS skincap_firmware skincap_firmware_board
+             LABELS heavy)
+# Also the pipeline's own parts (firmware/src), e.g. the rest failures in the technician's words.
+target_include_directories(test_controller PRIVATE ${PROJECT_SOURCE_DIR}/firmware/src)
 # skincapd run as a program (with `skincap recv`): host trees only, like the tools' end-to-end tests.
 if(NOT CMAKE_CROSSCOMPILING)
   skincap_test(test_skincapd SOURCES test_skincapd.cpp LIBS skincap_core_io skincap_net_wire yaml-cpp
