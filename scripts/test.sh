@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
 # The test command (README.md; .ci/run runs exactly this): installs what is missing, checks formatting,
-# builds the host, sanitizer and aarch64 trees with their benchmarks, and runs every test suite (the
-# aarch64 one under qemu-user).
-#   scripts/test.sh [PRESET ...]     default: host host-asan aarch64 fuzz
+# builds the host, host-minimal (no device backends), sanitizer and aarch64 trees with their
+# benchmarks, and runs every test suite (the aarch64 one under qemu-user).
+#   scripts/test.sh [PRESET ...]     default: host host-minimal host-asan aarch64 fuzz
 set -euo pipefail
 cd "$(dirname "$0")/.."
 presets=("$@")
-[ "${#presets[@]}" -gt 0 ] || presets=(host host-asan aarch64 fuzz)
+[ "${#presets[@]}" -gt 0 ] || presets=(host host-minimal host-asan aarch64 fuzz)
 
 t0=$(date +%s)
 stamp() { printf '[%4ds] %s\n' $(( $(date +%s) - t0 )) "$*"; }
