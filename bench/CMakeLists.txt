@@ -14,6 +14,5 @@ skincap_bench(bench_wire SOURCES bench_wire.cpp LIBS skincap_net skincap_core)
 skincap_bench(bench_hole_filling SOURCES bench_hole_filling.cpp LIBS skincap_core)
 skincap_bench(bench_one_view SOURCES bench_one_view.cpp LIBS skincap_core)
 skincap_bench(bench_take_write SOURCES bench_take_write.cpp LIBS skincap_core)
-if(SKINCAP_WITH_GPIOD)
-  skincap_bench(bench_gpiod_jitter SOURCES bench_gpiod_jitter.cpp LIBS skincap_hal_gpiod)
-endif()
+# The gpiod trigger's pulse scheduler (hal's backend helper) on a sim line: no libgpiod needed.
+skincap_bench(bench_gpiod_jitter SOURCES bench_gpiod_jitter.cpp LIBS skincap_hal skincap_hal_sim)

@@ -14,12 +14,13 @@
 #include <thread>
 #include <vector>
 
-#include "skincap/hal/gpiod/lines.hpp"
-#include "skincap/hal/gpiod/pulse_scheduler.hpp"
+#include "skincap/hal/backend/pulse_scheduler.hpp"
+#include "skincap/hal/sim/gpio_lines.hpp"
 
 namespace {
 
-using namespace skincap::hal::gpiod;
+using namespace skincap::hal;
+using skincap::hal::sim::RecordingLine;
 
 constexpr double kRateHz = 60.0;
 constexpr int64_t kActiveNs = 4'000'000 - 14'260;  // 4 ms exposure on the IMX296

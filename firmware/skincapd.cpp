@@ -20,8 +20,10 @@
 
 #include "skincap/firmware/config.hpp"
 #include "skincap/firmware/controller.hpp"
+#include "skincap/firmware/panel_lines.hpp"
 #include "skincap/firmware/pipeline.hpp"
-#include "skincap/hal/gpiod/panel.hpp"
+#include "skincap/hal/panel/panel.hpp"
+#include "skincap/hal/sim/gpio_lines.hpp"
 #include "skincap/net/control_server.hpp"
 
 namespace {
@@ -213,26 +215,27 @@ int run(int argc, char** argv) {
     } else {
         spdlog::info("control: no control.key_file, the control port is not opened");
     }
-    std::unique_ptr<hal::gpiod::Button> button;
-    std::unique_ptr<hal::gpiod::StatusLed> led;
+    std::unique_ptr<hal::panel::Button> button;
+    std::unique_ptr<hal::panel::StatusLed> led;
     if (cfg->panel.enabled) {
-        hal::gpiod::ButtonConfig bc;
+        hal::panel::ButtonConfig bc;
         bc.active_low = cfg->panel.button_active_low;
         bc.long_press_ns = int64_t(cfg->panel.long_press_ms) * 1'000'000;
-        auto on_press = [&controller](hal::gpiod::Press p) { controller.on_press(p); };
-        Result<std::unique_ptr<hal::gpiod::Button>> b = make_error(Errc::internal, "");
-        Result<std::unique_ptr<hal::gpiod::StatusLed>> l = make_error(Errc::internal, "");
+        auto on_press = [&controller](hal::panel::Press p) { controller.on_press(p); };
+        Result<std::unique_ptr<hal::panel::Button>> b = make_error(Errc::internal, "");
+        Result<std::unique_ptr<hal::panel::StatusLed>> l = make_error(Errc::internal, "");
         if (cfg->backend == firmware::Backend::hardware) {
-            b = hal::gpiod::open_button(cfg->panel.chip, std::to_string(cfg->panel.button_line), bc,
-                                        on_press);
-            l = hal::gpiod::open_status_led(cfg->panel.chip, std::to_string(cfg->panel.led_line),
-                                            cfg->panel.led_active_low);
+            // Real lines (hal/gpiod); not_supported on a build without libgpiod.
+            b = firmware::open_button(cfg->panel.chip, std::to_string(cfg->panel.button_line), bc,
+                                      on_press);
+            l = firmware::open_status_led(cfg->panel.chip, std::to_string(cfg->panel.led_line),
+                                          cfg->panel.led_active_low);
         } else {
             // Sim lines: nothing presses this button; the LED's pattern goes to the journal.
-            b = hal::gpiod::Button::start(
-                std::make_unique<hal::gpiod::ScriptedInputLine>("sim-button"), bc, on_press);
-            l = hal::gpiod::StatusLed::start(
-                std::make_unique<hal::gpiod::RecordingLine>(4096, "sim-led"),
+            b = hal::panel::Button::start(
+                std::make_unique<hal::sim::ScriptedInputLine>("sim-button"), bc, on_press);
+            l = hal::panel::StatusLed::start(
+                std::make_unique<hal::sim::RecordingLine>(4096, "sim-led"),
                 cfg->panel.led_active_low);
         }
         if (!b || !l) {

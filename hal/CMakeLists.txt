@@ -1,9 +1,13 @@
-# skincap_hal: camera, trigger and clock interfaces (include/), the helpers backends share (src/),
-# and one folder per backend. Builds on skincap_core only; a backend adds its device library.
+# skincap_hal: the contract (include/skincap/hal/: camera, trigger, line and clock interfaces, the
+# rig and the paired capture), the helpers backends share (include/skincap/hal/backend/,
+# src/backend/), and one folder per backend. Builds on skincap_core only; a device backend adds its
+# device library.
 add_library(skincap_hal STATIC
   src/clock.cpp
-  src/buffer_pool.cpp
-  src/frame_queue.cpp
+  src/backend/buffer_pool.cpp
+  src/backend/frame_queue.cpp
+  src/backend/monotonic.cpp
+  src/backend/pulse_scheduler.cpp
   src/stereo_rig.cpp
   src/paired_capture.cpp
 )
@@ -15,6 +19,8 @@ skincap_component(skincap_hal)
 #   if(SKINCAP_WITH_LIBCAMERA) add_subdirectory(libcamera) endif()
 add_subdirectory(sim)
 add_subdirectory(replay)
+# The panel: logic on the line interfaces, built with or without a device backend.
+add_subdirectory(panel)
 if(SKINCAP_WITH_LIBCAMERA)
   add_subdirectory(libcamera)
 endif()

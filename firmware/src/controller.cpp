@@ -12,7 +12,7 @@ namespace skincap::firmware {
 namespace {
 
 namespace fs = std::filesystem;
-using hal::gpiod::LedPattern;
+using hal::panel::LedPattern;
 using net::control::Reply;
 using nlohmann::json;
 
@@ -84,7 +84,7 @@ json Controller::state_json() const {
            {"stream", h.stream_destination},
            {"streaming", h.streaming},
            {"rest", rest},
-           {"led", hal::gpiod::led_pattern_name(led_pattern())},
+           {"led", hal::panel::led_pattern_name(led_pattern())},
            {"health", health_json(h)}};
     return s;
 }
@@ -298,15 +298,15 @@ Reply Controller::fetch(const json& a) const {
     return r;
 }
 
-void Controller::on_press(hal::gpiod::Press press) {
+void Controller::on_press(hal::panel::Press press) {
     {
         std::lock_guard<std::mutex> lock(mu_);
-        (press == hal::gpiod::Press::short_press ? counters_.short_presses
+        (press == hal::panel::Press::short_press ? counters_.short_presses
                                                  : counters_.long_presses)++;
         if (busy_) {
             ++counters_.presses_ignored;
             spdlog::info("button: {} press ignored (the last one's action still runs)",
-                         press == hal::gpiod::Press::short_press ? "short" : "long");
+                         press == hal::panel::Press::short_press ? "short" : "long");
             return;
         }
     }
@@ -322,7 +322,7 @@ void Controller::worker_loop() {
             continue;
         }
         busy_ = true;
-        if (*p == hal::gpiod::Press::short_press) {
+        if (*p == hal::panel::Press::short_press) {
             spdlog::info("button: short press: capturing the rest pose");
             json args{{"countdown_s", cfg_.panel.rest_countdown_s}};
             const Reply r = rest(args);
@@ -348,7 +348,7 @@ void Controller::worker_loop() {
     }
 }
 
-void Controller::set_led(hal::gpiod::StatusLed* led) {
+void Controller::set_led(hal::panel::StatusLed* led) {
     std::lock_guard<std::mutex> lock(mu_);
     led_ = led;
     if (led_)
@@ -377,7 +377,7 @@ void Controller::tick(int64_t now_ns) {
     else if (h.mode == Mode::idle)
         p = LedPattern::idle;
     if (p != pattern_) {
-        spdlog::info("led: {}", hal::gpiod::led_pattern_name(p));
+        spdlog::info("led: {}", hal::panel::led_pattern_name(p));
         pattern_ = p;
         if (led_)
             led_->set(p);

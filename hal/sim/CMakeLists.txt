@@ -1,8 +1,10 @@
-# skincap_hal_sim: the simulated rig (trigger line, trigger, cameras rendering a SceneSource).
+# skincap_hal_sim: the simulated rig (trigger line, trigger, cameras rendering a SceneSource) and
+# the sim GPIO lines (RecordingLine, ScriptedInputLine).
 # suit_scene_source.cpp and prerendered_source.cpp are the only files that call core's renderer;
 # being a static library, only programs that use them link it.
 add_library(skincap_hal_sim STATIC
   src/sim_line.cpp
+  src/gpio_lines.cpp
   src/sim_trigger.cpp
   src/sim_camera.cpp
   src/sim_rig.cpp

@@ -1,5 +1,7 @@
 # Tests of firmware/: the configuration parser, and skincapd itself run in simulation.
 skincap_test(test_firmware_config SOURCES test_config.cpp LIBS skincap_firmware_config)
+# The panel on real gpio lines: the missing chip named, or (SKINCAP_WITH_GPIOD=OFF) no gpio lines.
+skincap_test(test_firmware_panel_lines SOURCES test_panel_lines.cpp LIBS skincap_firmware)
 # The controller on the sim pipeline in process (the sim lines for the panel). Heavy: it renders
 # the scene and runs the pipeline for seconds.
 skincap_test(test_controller SOURCES test_controller.cpp LIBS skincap_firmware LABELS heavy)

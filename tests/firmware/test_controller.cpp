@@ -15,7 +15,8 @@
 
 #include "../core/temp_dir.hpp"
 #include "skincap/core/take.hpp"
-#include "skincap/hal/gpiod/lines.hpp"
+#include "skincap/hal/panel/panel.hpp"
+#include "skincap/hal/sim/gpio_lines.hpp"
 
 namespace skincap::firmware {
 namespace {
@@ -175,21 +176,21 @@ TEST_F(ControllerTest, RestStartStopTakesFetch) {
 }
 
 TEST_F(ControllerTest, ButtonAndLedThroughTheSimLines) {
-    auto in = std::make_unique<hal::gpiod::ScriptedInputLine>("sim-button");
-    hal::gpiod::ScriptedInputLine* button_line = in.get();
-    hal::gpiod::ButtonConfig bc;
+    auto in = std::make_unique<hal::sim::ScriptedInputLine>("sim-button");
+    hal::sim::ScriptedInputLine* button_line = in.get();
+    hal::panel::ButtonConfig bc;
     bc.long_press_ns = 600'000'000;
-    auto button = hal::gpiod::Button::start(std::move(in), bc,
-                                            [&](hal::gpiod::Press p) { ctl_->on_press(p); });
+    auto button = hal::panel::Button::start(std::move(in), bc,
+                                            [&](hal::panel::Press p) { ctl_->on_press(p); });
     ASSERT_TRUE(button.ok()) << button.error().message;
-    auto out = std::make_unique<hal::gpiod::RecordingLine>(100000, "sim-led");
-    hal::gpiod::RecordingLine* led_line = out.get();
-    auto led = hal::gpiod::StatusLed::start(std::move(out));
+    auto out = std::make_unique<hal::sim::RecordingLine>(100000, "sim-led");
+    hal::sim::RecordingLine* led_line = out.get();
+    auto led = hal::panel::StatusLed::start(std::move(out));
     ASSERT_TRUE(led.ok());
     ctl_->set_led(led->get());
     ASSERT_TRUE(eventually([&] {
         ctl_->tick(mono_ns());
-        return ctl_->led_pattern() == hal::gpiod::LedPattern::idle;
+        return ctl_->led_pattern() == hal::panel::LedPattern::idle;
     }));
     // Active low: pressed pulls the line down. A 150 ms press is short: the rest pose. A finger
     // presses again only after it has let go: the next press starts 100 ms after the last release
@@ -208,14 +209,14 @@ TEST_F(ControllerTest, ButtonAndLedThroughTheSimLines) {
     ASSERT_TRUE(eventually([&] {
         ctl_->tick(mono_ns());
         return pipeline_->health().rest_vertices > 0 &&
-               ctl_->led_pattern() == hal::gpiod::LedPattern::tracking;
+               ctl_->led_pattern() == hal::panel::LedPattern::tracking;
     })) << call("status").body.dump();
     EXPECT_TRUE(eventually([&] { return led_line->level(); }));  // tracking: steady on
     // A long press starts a take, another stops it.
     press(900'000'000);
     ASSERT_TRUE(eventually([&] {
         ctl_->tick(mono_ns());
-        return ctl_->led_pattern() == hal::gpiod::LedPattern::recording;
+        return ctl_->led_pattern() == hal::panel::LedPattern::recording;
     })) << call("status").body.dump();
     const std::string take = call("status").body["state"]["take"];
     EXPECT_EQ(take.rfind("take-", 0), 0u) << take;
@@ -223,7 +224,7 @@ TEST_F(ControllerTest, ButtonAndLedThroughTheSimLines) {
     press(900'000'000);
     ASSERT_TRUE(eventually([&] {
         ctl_->tick(mono_ns());
-        return ctl_->led_pattern() == hal::gpiod::LedPattern::tracking;
+        return ctl_->led_pattern() == hal::panel::LedPattern::tracking;
     }));
     EXPECT_TRUE(fs::is_directory(cfg_.record_dir / take));
     const auto c = ctl_->counters();
@@ -271,7 +272,7 @@ TEST(ControllerFaults, RestCaptureWithoutFramesFailsAndSaysWhy) {
     EXPECT_NE(reply.error.find("no frames"), std::string::npos) << reply.error;
     EXPECT_EQ(reply.body["state"]["mode"], "idle");
     ctl.tick(mono_ns());
-    EXPECT_EQ(ctl.led_pattern(), hal::gpiod::LedPattern::fault);
+    EXPECT_EQ(ctl.led_pattern(), hal::panel::LedPattern::fault);
     r.command = "start";
     r.args = {{"name", "x"}};
     const auto no_dir = ctl.handle(r);

@@ -5,12 +5,12 @@ skincap_test(test_hal_sim SOURCES test_sim_trigger.cpp test_sim_camera.cpp test_
              LIBS skincap_hal_sim)
 # Writes and replays a small take: needs core's take format.
 skincap_test(test_hal_replay SOURCES test_replay.cpp LIBS skincap_hal_replay skincap_hal_sim)
+# The panel (hal/panel): press classification and LED patterns (pure), the button and LED threads
+# on sim lines.
+skincap_test(test_hal_panel SOURCES test_panel.cpp LIBS skincap_hal_panel skincap_hal_sim)
 if(SKINCAP_WITH_GPIOD)
   # The trigger on sim lines, and its errors for missing gpio chips and lines.
-  skincap_test(test_hal_gpiod SOURCES test_gpiod_trigger.cpp LIBS skincap_hal_gpiod)
-  # The panel: press classification and LED patterns (pure), the button and LED threads on sim
-  # lines, and the errors for a missing gpio chip.
-  skincap_test(test_hal_panel SOURCES test_panel.cpp LIBS skincap_hal_gpiod)
+  skincap_test(test_hal_gpiod SOURCES test_gpiod_trigger.cpp LIBS skincap_hal_gpiod skincap_hal_sim)
 endif()
 if(SKINCAP_WITH_LIBCAMERA)
   # Camera selection, and open() with no camera present (skipped where cameras are).

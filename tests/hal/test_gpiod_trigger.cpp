@@ -11,9 +11,13 @@
 #include <thread>
 
 #include "skincap/hal/gpiod/gpiod_trigger.hpp"
+#include "skincap/hal/sim/gpio_lines.hpp"
 
 namespace skincap::hal::gpiod {
 namespace {
+
+using sim::RecordingLine;
+using sim::ScriptedInputLine;
 
 struct Rig {
     RecordingLine* line = nullptr;

@@ -4,10 +4,11 @@
 #include <thread>
 #include <vector>
 
-#include "skincap/hal/buffer_pool.hpp"
+#include "skincap/hal/backend/buffer_pool.hpp"
+#include "skincap/hal/backend/edge_ring.hpp"
+#include "skincap/hal/backend/frame_queue.hpp"
 #include "skincap/hal/camera.hpp"
 #include "skincap/hal/clock.hpp"
-#include "skincap/hal/frame_queue.hpp"
 #include "skincap/hal/stereo_rig.hpp"
 #include "skincap/hal/trigger.hpp"
 

@@ -1,8 +1,9 @@
 // The panel: press classification (pure, exact, against a reference computed from the header's
 // definition over seeded random bouncing presses), the LED patterns (pure, every pattern's period
-// and duty, all pairwise distinguishable), the button and LED threads through the sim lines, and
-// the errors for a missing gpio chip. Thread tests push edges stamped on CLOCK_MONOTONIC relative
-// to now and wait for results with generous bounded timeouts; no timing upper bounds.
+// and duty, all pairwise distinguishable), and the button and LED threads through the sim lines
+// (the real lines' errors are firmware's: tests/firmware/test_panel_lines.cpp). Thread tests push
+// edges stamped on CLOCK_MONOTONIC relative to now and wait for results with generous bounded
+// timeouts; no timing upper bounds.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -14,11 +15,15 @@
 #include <thread>
 #include <vector>
 
-#include "skincap/hal/gpiod/panel.hpp"
-#include "skincap/hal/gpiod/pulse_scheduler.hpp"  // monotonic_ns()
+#include "skincap/hal/backend/monotonic.hpp"
+#include "skincap/hal/panel/panel.hpp"
+#include "skincap/hal/sim/gpio_lines.hpp"
 
-namespace skincap::hal::gpiod {
+namespace skincap::hal::panel {
 namespace {
+
+using sim::RecordingLine;
+using sim::ScriptedInputLine;
 
 constexpr int64_t kMs = 1'000'000;
 constexpr int64_t kT0 = 5'000 * kMs;  // an arbitrary origin for the pure tests
@@ -717,27 +722,5 @@ TEST(StatusLed, LineErrorsAreCountedNotFatal) {
     EXPECT_EQ(StatusLed::start(nullptr).error().code, Errc::invalid_argument);
 }
 
-// ---- the real lines: no gpio chip on the build machines ----
-
-TEST(Panel, OpenButtonOnAMissingChipNamesIt) {
-    auto b = open_button("skincap-no-such-chip", "17", {}, {});
-    ASSERT_FALSE(b.ok());
-    EXPECT_EQ(b.error().code, Errc::not_found);
-    EXPECT_NE(b.error().message.find("button"), std::string::npos) << b.error().message;
-    EXPECT_NE(b.error().message.find("'skincap-no-such-chip'"), std::string::npos)
-        << b.error().message;
-    EXPECT_NE(b.error().message.find("'17'"), std::string::npos) << b.error().message;
-}
-
-TEST(Panel, OpenStatusLedOnAMissingChipNamesIt) {
-    auto l = open_status_led("skincap-no-such-chip", "GPIO27", false);
-    ASSERT_FALSE(l.ok());
-    EXPECT_EQ(l.error().code, Errc::not_found);
-    EXPECT_NE(l.error().message.find("status led"), std::string::npos) << l.error().message;
-    EXPECT_NE(l.error().message.find("'skincap-no-such-chip'"), std::string::npos)
-        << l.error().message;
-    EXPECT_NE(l.error().message.find("'GPIO27'"), std::string::npos) << l.error().message;
-}
-
 }  // namespace
-}  // namespace skincap::hal::gpiod
+}  // namespace skincap::hal::panel

@@ -7,7 +7,7 @@
 #include <ctime>
 #include <filesystem>
 
-#include "skincap/hal/gpiod/lines.hpp"
+#include "skincap/hal/gpiod/gpiod_lines.hpp"
 
 namespace skincap::hal::gpiod {
 namespace {

@@ -20,7 +20,7 @@
 
 #include <libcamera/libcamera.h>
 
-#include "skincap/hal/frame_queue.hpp"
+#include "skincap/hal/backend/frame_queue.hpp"
 
 namespace skincap::hal::libcamera {
 

@@ -1,4 +1,4 @@
-#include "skincap/hal/buffer_pool.hpp"
+#include "skincap/hal/backend/buffer_pool.hpp"
 
 namespace skincap::hal {
 

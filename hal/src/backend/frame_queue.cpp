@@ -1,4 +1,4 @@
-#include "skincap/hal/frame_queue.hpp"
+#include "skincap/hal/backend/frame_queue.hpp"
 
 #include <chrono>
 

@@ -16,7 +16,7 @@
 #include "skincap/firmware/bounded_queue.hpp"
 #include "skincap/firmware/config.hpp"
 #include "skincap/firmware/pipeline.hpp"
-#include "skincap/hal/gpiod/panel.hpp"
+#include "skincap/hal/panel/panel.hpp"
 #include "skincap/net/control.hpp"
 
 namespace skincap::firmware {
@@ -41,13 +41,13 @@ class Controller {
     // The button's callback: a short press captures the rest pose (after the panel's countdown),
     // a long press starts a take (named take-UTCSTAMP) or stops the running one. The action runs
     // on the controller's own worker, so the button's thread never waits.
-    void on_press(hal::gpiod::Press press);
+    void on_press(hal::panel::Press press);
     // Borrows the LED (nullptr: none); tick() keeps its pattern to the state.
-    void set_led(hal::gpiod::StatusLed* led);
+    void set_led(hal::panel::StatusLed* led);
     // From the daemon's main loop: the LED's pattern; a fault is shown while no pair came for 2 s
     // after the capture started, and for 3 s after a failed rest capture.
     void tick(int64_t now_ns);
-    hal::gpiod::LedPattern led_pattern() const;
+    hal::panel::LedPattern led_pattern() const;
 
     // The "state" object every reply carries.
     nlohmann::json state_json() const;
@@ -69,13 +69,13 @@ class Controller {
     DaemonConfig cfg_;
     mutable std::mutex mu_;
     mutable ControllerCounters counters_;  // refuse() counts from const handlers
-    hal::gpiod::StatusLed* led_ = nullptr;
-    hal::gpiod::LedPattern pattern_ = hal::gpiod::LedPattern::off;
+    hal::panel::StatusLed* led_ = nullptr;
+    hal::panel::LedPattern pattern_ = hal::panel::LedPattern::off;
     int64_t fault_until_ns_ = 0;
     int64_t last_pair_change_ns_ = -1;
     uint64_t last_paired_ = 0;
     std::atomic<bool> rest_failed_{false};
-    BoundedQueue<hal::gpiod::Press> presses_{1};
+    BoundedQueue<hal::panel::Press> presses_{1};
     std::atomic<bool> busy_{false};
     std::thread worker_;
 };

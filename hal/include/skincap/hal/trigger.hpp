@@ -5,9 +5,7 @@
 #pragma once
 
 #include <cstdint>
-#include <optional>
 #include <string>
-#include <vector>
 
 #include "skincap/core/result.hpp"
 
@@ -16,35 +14,6 @@ namespace skincap::hal {
 struct TriggerEdge {
     uint64_t sequence = 0;     // edges reported since start, from 0; a gap is a lost edge
     int64_t timestamp_ns = 0;  // rising edge [ns, the trigger's Clock]
-};
-
-// The edges a backend has seen and wait_edge() has not yet returned: a fixed ring (no allocation
-// per edge), the newest refused when full (counted by the backend as lost). Not thread-safe: the
-// backend holds its mutex around it.
-class EdgeRing {
-  public:
-    explicit EdgeRing(size_t capacity) : edges_(capacity < 1 ? 1 : capacity) {}
-    bool push(const TriggerEdge& e) {
-        if (n_ == edges_.size())
-            return false;
-        edges_[(head_ + n_) % edges_.size()] = e;
-        ++n_;
-        return true;
-    }
-    std::optional<TriggerEdge> pop() {
-        if (n_ == 0)
-            return std::nullopt;
-        const TriggerEdge e = edges_[head_];
-        head_ = (head_ + 1) % edges_.size();
-        --n_;
-        return e;
-    }
-    bool empty() const { return n_ == 0; }
-    void clear() { head_ = n_ = 0; }
-
-  private:
-    std::vector<TriggerEdge> edges_;
-    size_t head_ = 0, n_ = 0;
 };
 
 struct PulseTrain {

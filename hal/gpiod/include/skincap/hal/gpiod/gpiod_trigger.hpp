@@ -15,8 +15,9 @@
 #include <thread>
 #include <vector>
 
-#include "skincap/hal/gpiod/lines.hpp"
-#include "skincap/hal/gpiod/pulse_scheduler.hpp"
+#include "skincap/hal/backend/edge_ring.hpp"
+#include "skincap/hal/backend/pulse_scheduler.hpp"
+#include "skincap/hal/gpiod/gpiod_lines.hpp"
 #include "skincap/hal/trigger.hpp"
 
 namespace skincap::hal::gpiod {

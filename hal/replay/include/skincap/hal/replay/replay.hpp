@@ -16,7 +16,7 @@
 #include <string>
 
 #include "skincap/core/take.hpp"
-#include "skincap/hal/buffer_pool.hpp"
+#include "skincap/hal/backend/buffer_pool.hpp"
 #include "skincap/hal/camera.hpp"
 #include "skincap/hal/clock.hpp"
 #include "skincap/hal/trigger.hpp"

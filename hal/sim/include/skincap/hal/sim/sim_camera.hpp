@@ -13,10 +13,10 @@
 #include <string>
 #include <vector>
 
-#include "skincap/hal/buffer_pool.hpp"
+#include "skincap/hal/backend/buffer_pool.hpp"
+#include "skincap/hal/backend/frame_queue.hpp"
 #include "skincap/hal/camera.hpp"
 #include "skincap/hal/clock.hpp"
-#include "skincap/hal/frame_queue.hpp"
 #include "skincap/hal/sim/scene_source.hpp"
 #include "skincap/hal/sim/sim_line.hpp"
 

@@ -21,6 +21,7 @@
 #include <thread>
 #include <vector>
 
+#include "skincap/hal/backend/edge_ring.hpp"
 #include "skincap/hal/clock.hpp"
 #include "skincap/hal/sim/sim_line.hpp"
 #include "skincap/hal/trigger.hpp"

@@ -1,6 +1,7 @@
-// The trigger master's pulse train: a thread (SCHED_FIFO when permitted) that sleeps to absolute
-// CLOCK_MONOTONIC deadlines (clock_nanosleep TIMER_ABSTIME, so errors never accumulate) and drives
-// an OutputLine: the active level at each slot, idle again after the active width.
+// For trigger backends on a line (GpiodTrigger, on a real or a sim line): the trigger master's
+// pulse train. A thread (SCHED_FIFO when permitted) sleeps to absolute CLOCK_MONOTONIC deadlines
+// (clock_nanosleep TIMER_ABSTIME, so errors never accumulate) and drives an OutputLine: the active
+// level at each slot, idle again after the active width.
 #pragma once
 
 #include <atomic>
@@ -11,9 +12,10 @@
 #include <thread>
 
 #include "skincap/core/result.hpp"
-#include "skincap/hal/gpiod/lines.hpp"
+#include "skincap/hal/backend/monotonic.hpp"
+#include "skincap/hal/line.hpp"
 
-namespace skincap::hal::gpiod {
+namespace skincap::hal {
 
 struct PulseSchedule {
     double rate_hz = 60.0;
@@ -72,7 +74,4 @@ class PulseScheduler {
     PulseStats stats_;
 };
 
-// CLOCK_MONOTONIC now [ns].
-int64_t monotonic_ns();
-
-}  // namespace skincap::hal::gpiod
+}  // namespace skincap::hal

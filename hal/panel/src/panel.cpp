@@ -1,12 +1,12 @@
-#include "skincap/hal/gpiod/panel.hpp"
+#include "skincap/hal/panel/panel.hpp"
 
 #include <algorithm>
 #include <chrono>
 #include <limits>
 
-#include "skincap/hal/gpiod/pulse_scheduler.hpp"  // monotonic_ns()
+#include "skincap/hal/backend/monotonic.hpp"
 
-namespace skincap::hal::gpiod {
+namespace skincap::hal::panel {
 namespace {
 
 constexpr int64_t kButtonWaitNs = 10'000'000;     // a long press fires at most this late
@@ -329,26 +329,4 @@ void StatusLed::run() {
     }
 }
 
-// ---- the real lines ----
-
-Result<std::unique_ptr<Button>> open_button(const std::string& chip, const std::string& line,
-                                            const ButtonConfig& config,
-                                            std::function<void(Press)> on_press) {
-    auto in = open_input_line(chip, line, "skincapd-button", Edges::both);
-    if (!in) {
-        return make_error(in.error().code, "button: " + in.error().message);
-    }
-    return Button::start(std::move(*in), config, std::move(on_press));
-}
-
-Result<std::unique_ptr<StatusLed>> open_status_led(const std::string& chip, const std::string& line,
-                                                   bool active_low) {
-    // Requested at the unlit level: lit = high unless active_low.
-    auto out = open_output_line(chip, line, "skincapd-led", /*idle_high=*/active_low);
-    if (!out) {
-        return make_error(out.error().code, "status led: " + out.error().message);
-    }
-    return StatusLed::start(std::move(*out), active_low);
-}
-
-}  // namespace skincap::hal::gpiod
+}  // namespace skincap::hal::panel

@@ -3,6 +3,8 @@
 // the technician across the room what the box is doing. Pure logic (PressClassifier, led_level)
 // is separate from the threads that drive the lines (Button, StatusLed), so the logic is tested
 // deterministically and the threads through the sim lines (ScriptedInputLine, RecordingLine).
+// Works on hal's line interfaces only (no device library): on the box the daemon opens the real
+// lines (hal/gpiod) and hands them over.
 #pragma once
 
 #include <atomic>
@@ -17,9 +19,9 @@
 #include <thread>
 
 #include "skincap/core/result.hpp"
-#include "skincap/hal/gpiod/lines.hpp"
+#include "skincap/hal/line.hpp"
 
-namespace skincap::hal::gpiod {
+namespace skincap::hal::panel {
 
 enum class Press { short_press, long_press };
 
@@ -194,13 +196,4 @@ class StatusLed {
     std::thread thread_;
 };
 
-// The real lines (libgpiod): the button's input with both edges (consumer "skincapd-button"), the
-// LED's output starting off (consumer "skincapd-led"). A missing chip or line is not_found naming
-// both, as open_input_line / open_output_line report it.
-Result<std::unique_ptr<Button>> open_button(const std::string& chip, const std::string& line,
-                                            const ButtonConfig& config,
-                                            std::function<void(Press)> on_press);
-Result<std::unique_ptr<StatusLed>> open_status_led(const std::string& chip, const std::string& line,
-                                                   bool active_low);
-
-}  // namespace skincap::hal::gpiod
+}  // namespace skincap::hal::panel

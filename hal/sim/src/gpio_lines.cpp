@@ -1,9 +1,10 @@
+#include "skincap/hal/sim/gpio_lines.hpp"
+
 #include <chrono>
 
-#include "skincap/hal/gpiod/lines.hpp"
-#include "skincap/hal/gpiod/pulse_scheduler.hpp"
+#include "skincap/hal/backend/monotonic.hpp"
 
-namespace skincap::hal::gpiod {
+namespace skincap::hal::sim {
 
 RecordingLine::RecordingLine(size_t capacity, std::string name) : name_(std::move(name)) {
     changes_.reserve(capacity);
@@ -55,4 +56,4 @@ void ScriptedInputLine::push(const LineEvent& e) {
     cv_.notify_one();
 }
 
-}  // namespace skincap::hal::gpiod
+}  // namespace skincap::hal::sim

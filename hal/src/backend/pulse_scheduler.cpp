@@ -1,4 +1,4 @@
-#include "skincap/hal/gpiod/pulse_scheduler.hpp"
+#include "skincap/hal/backend/pulse_scheduler.hpp"
 
 #include <pthread.h>
 #include <sched.h>
@@ -9,7 +9,7 @@
 #include <cmath>
 #include <ctime>
 
-namespace skincap::hal::gpiod {
+namespace skincap::hal {
 namespace {
 
 // Sleeps are cut into pieces this long so stop() never waits a whole (slow) period.
@@ -21,12 +21,6 @@ timespec to_timespec(int64_t t_ns) {
 }
 
 }  // namespace
-
-int64_t monotonic_ns() {
-    timespec ts{};
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return int64_t{ts.tv_sec} * 1'000'000'000 + ts.tv_nsec;
-}
 
 PulseScheduler::PulseScheduler(OutputLine& line, int rt_priority, int64_t late_threshold_ns)
     : line_(line), rt_priority_(rt_priority), late_threshold_ns_(late_threshold_ns) {}
@@ -153,4 +147,4 @@ void PulseScheduler::run() {
     running_ = false;
 }
 
-}  // namespace skincap::hal::gpiod
+}  // namespace skincap::hal
