@@ -8,6 +8,7 @@ add_library(skincap_hal STATIC
   src/backend/frame_queue.cpp
   src/backend/monotonic.cpp
   src/backend/pulse_scheduler.cpp
+  src/backend/line_trigger.cpp
   src/stereo_rig.cpp
   src/paired_capture.cpp
 )

@@ -1,6 +1,6 @@
-# skincap_hal_gpiod: the libgpiod 1.6 transport (hal's line interfaces on real lines) and the
-# trigger on them (pulse train master or edge-timestamping slave). Only src/gpiod_lines.cpp
-# includes gpiod.h; the trigger also runs on sim lines (GpiodTrigger::create).
+# skincap_hal_gpiod: the libgpiod 1.6 transport (hal's line interfaces on real lines) and
+# GpiodTrigger, hal's LineTrigger (pulse train master or edge-timestamping slave) on the lines it
+# opens. Only src/gpiod_lines.cpp includes gpiod.h.
 add_library(skincap_hal_gpiod STATIC
   src/gpiod_lines.cpp
   src/gpiod_trigger.cpp

@@ -8,8 +8,10 @@ skincap_test(test_hal_replay SOURCES test_replay.cpp LIBS skincap_hal_replay ski
 # The panel (hal/panel): press classification and LED patterns (pure), the button and LED threads
 # on sim lines.
 skincap_test(test_hal_panel SOURCES test_panel.cpp LIBS skincap_hal_panel skincap_hal_sim)
+# The line trigger (hal's backend: the pulse scheduler and the trigger on lines) on sim lines.
+skincap_test(test_hal_line_trigger SOURCES test_line_trigger.cpp LIBS skincap_hal skincap_hal_sim)
 if(SKINCAP_WITH_GPIOD)
-  # The trigger on sim lines, and its errors for missing gpio chips and lines.
+  # The gpiod trigger: its errors for missing gpio chips and lines.
   skincap_test(test_hal_gpiod SOURCES test_gpiod_trigger.cpp LIBS skincap_hal_gpiod skincap_hal_sim)
 endif()
 if(SKINCAP_WITH_LIBCAMERA)

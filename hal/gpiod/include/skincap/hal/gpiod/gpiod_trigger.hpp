@@ -1,44 +1,29 @@
-// The box's trigger (libgpiod 1.6). As master it drives the cameras' XTR line with a pulse train
-// at the frame rate whose active (low) width gives the exposure; as slave it timestamps the edges
-// of an external trigger input. Either way wait_edge() returns the start of each exposure pulse.
+// The box's trigger on libgpiod 1.6 lines: hal's LineTrigger (backend/line_trigger.hpp: the pulse
+// train master and/or edge-timestamping slave) on the lines it opens. As master it drives the
+// cameras' XTR line with a pulse train at the frame rate whose active (low) width gives the
+// exposure; as slave it timestamps the edges of an external trigger input.
 //   master         output_line set; edges are the active edges it drove (or, with input_line set
 //                  too, the input wired back from the output: the kernel's timestamps)
 //   slave          input_line only; start_pulses() answers not_supported
 #pragma once
 
-#include <atomic>
-#include <condition_variable>
-#include <cstdint>
 #include <memory>
-#include <mutex>
 #include <string>
-#include <thread>
-#include <vector>
 
-#include "skincap/hal/backend/edge_ring.hpp"
-#include "skincap/hal/backend/pulse_scheduler.hpp"
+#include "skincap/hal/backend/line_trigger.hpp"
 #include "skincap/hal/gpiod/gpiod_lines.hpp"
-#include "skincap/hal/trigger.hpp"
 
 namespace skincap::hal::gpiod {
 
-struct GpiodTriggerConfig {
-    std::string id = "gpiod-trigger";
+struct GpiodTriggerConfig : LineTriggerConfig {
+    GpiodTriggerConfig() { id = "gpiod-trigger"; }
     std::string chip = "gpiochip0";  // name, path, label or number
     std::string output_line;         // offset or name; empty: no output (slave)
     std::string input_line;          // offset or name; empty: report the driven edges
     std::string consumer = "skincapd";
-    // IMX296 XTR exposes while low: the line idles high and pulses low.
-    bool active_low = true;
-    // The sensor exposes this much longer than the active pulse (IMX296: 14.26 us), so the
-    // active width is PulseTrain::pulse_width_us minus this.
-    int64_t exposure_offset_ns = 14'260;
-    int rt_priority = 80;                 // SCHED_FIFO priority of the pulse thread; 0: none
-    int64_t late_threshold_ns = 200'000;  // an edge this late is counted (PulseStats::late_edges)
-    size_t edge_queue = 256;              // edges not yet taken; more are lost and counted
 };
 
-class GpiodTrigger final : public Trigger {
+class GpiodTrigger final : public LineTrigger {
   public:
     // Opens the configured lines on the chip: not_found naming chip and line when absent.
     static Result<std::unique_ptr<GpiodTrigger>> open(const GpiodTriggerConfig& config);
@@ -46,42 +31,9 @@ class GpiodTrigger final : public Trigger {
     static Result<std::unique_ptr<GpiodTrigger>> create(const GpiodTriggerConfig& config,
                                                         std::unique_ptr<OutputLine> output,
                                                         std::unique_ptr<InputLine> input);
-    ~GpiodTrigger() override;
-    GpiodTrigger(const GpiodTrigger&) = delete;
-    GpiodTrigger& operator=(const GpiodTrigger&) = delete;
-
-    const std::string& id() const override { return config_.id; }
-    // Slot 0 one period from now. Restarting resets the edge sequence.
-    Status start_pulses(const PulseTrain& train) override;
-    Status start_pulses_at(const PulseTrain& train, int64_t first_slot_ns);
-    Status stop_pulses() override;
-    Result<TriggerEdge> wait_edge(int64_t timeout_ns) override;
-    TriggerCounters counters() const override;
-
-    // The pulse thread's timing health (master).
-    PulseStats pulse_stats() const;
-    const PulseScheduler* scheduler() const { return scheduler_.get(); }
 
   private:
-    GpiodTrigger(const GpiodTriggerConfig& config, std::unique_ptr<OutputLine> output,
-                 std::unique_ptr<InputLine> input);
-    void push_edge(int64_t t_ns);
-    void monitor();  // input line thread
-
-    GpiodTriggerConfig config_;
-    std::unique_ptr<OutputLine> output_;
-    std::unique_ptr<InputLine> input_;
-    std::unique_ptr<PulseScheduler> scheduler_;
-
-    mutable std::mutex mu_;  // edges and counters
-    std::condition_variable edge_cv_;
-    EdgeRing edges_;  // capacity config_.edge_queue
-    uint64_t edge_seq_ = 0;
-    bool reporting_ = false;  // wait_edge answers (input monitored, or pulses running)
-    TriggerCounters counters_;
-
-    std::atomic<bool> monitoring_{false};
-    std::thread monitor_;
+    using LineTrigger::LineTrigger;
 };
 
 }  // namespace skincap::hal::gpiod
