@@ -16,5 +16,14 @@ core_forbidden='thread|future|mutex|condition_variable|chrono|ctime|time\.h|sys/
 check core "$core_forbidden" "OS, threads, clocks, sockets, devices or upper layers"
 check hal  'skincap/(net|firmware|tools)/' "net, firmware or tools"
 check net  'skincap/(hal|firmware|tools)/|libcamera/|gpiod' "hal, firmware, tools or devices"
+# Inside hal: the contract (include/skincap/hal/*.hpp) includes neither backend/ nor a backend;
+# only the device backends touch device libraries, and no backend includes another.
+hits=$(grep -nE '^\s*#\s*include\s*[<"](skincap/hal/[a-z_]+/|libcamera/|gpiod)' hal/include/skincap/hal/*.hpp || true)
+if [ -n "$hits" ]; then
+  echo "layering: hal's contract must not include backend/, a backend or a device library:"; echo "$hits"; fail=1
+fi
+check hal/sim    'skincap/hal/(replay|panel|libcamera|gpiod)/|libcamera/|gpiod' "another backend or a device library"
+check hal/replay 'skincap/hal/(sim|panel|libcamera|gpiod)/|libcamera/|gpiod' "another backend or a device library"
+check hal/panel  'skincap/hal/(sim|replay|libcamera|gpiod)/|libcamera/|gpiod' "another backend or a device library"
 [ "$fail" = 0 ] && echo "layering: ok"
 exit "$fail"
