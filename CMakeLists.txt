@@ -9,7 +9,7 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 option(SKINCAP_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(SKINCAP_BUILD_BENCH "Build the Google Benchmark programs (run on demand)" ON)
 option(SKINCAP_WITH_LIBCAMERA "Build the libcamera camera backend" ON)
-option(SKINCAP_WITH_GPIOD "Build the libgpiod trigger backend" ON)
+option(SKINCAP_WITH_GPIOD "Build the libgpiod backend (the trigger and the panel on real GPIO lines)" ON)
 option(SKINCAP_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(SKINCAP_FUZZ "Build only the libFuzzer targets (clang; the `fuzz` preset)" OFF)
 # Tests that take minutes under qemu's emulation of SIMD code are labelled `heavy`; the aarch64 test
