@@ -15,6 +15,5 @@ skincap_bench(bench_render SOURCES core/sim/bench_render.cpp LIBS skincap_core_s
 skincap_bench(bench_take_write SOURCES core/io/bench_take_write.cpp LIBS skincap_core_io skincap_core_sim)
 skincap_bench(bench_wire SOURCES net/wire/bench_wire.cpp LIBS skincap_net_wire skincap_core_sim)
 skincap_bench(bench_sim_rig SOURCES hal/sim/bench_sim_rig.cpp LIBS skincap_hal skincap_hal_sim)
-if(SKINCAP_WITH_GPIOD)
-  skincap_bench(bench_gpiod_jitter SOURCES hal/gpiod/bench_gpiod_jitter.cpp LIBS skincap_hal_gpiod)
-endif()
+# The trigger's line driver (hal's backend) on a sim line: no libgpiod needed.
+skincap_bench(bench_gpiod_jitter SOURCES hal/gpiod/bench_gpiod_jitter.cpp LIBS skincap_hal skincap_hal_sim)

@@ -12,8 +12,8 @@ if(SKINCAP_FUZZ)
 endif()
 
 # The pipeline on a hal::Board, cut along its concerns: rest capture, take recorder, state store,
-# health. The controller: the control channel's requests (net codec, server) and the panel (hal
-# gpiod's button and LED, also on sim lines).
+# health. The controller: the control channel's requests (net codec, server) and the panel (hal/panel's
+# button and LED, on any hal::InputLine and OutputLine: the board library opens the real ones).
 add_library(skincap_firmware STATIC
   src/pipeline.cpp
   src/pipeline_stats.cpp
@@ -25,17 +25,23 @@ add_library(skincap_firmware STATIC
   src/take_name.cpp
 )
 target_link_libraries(skincap_firmware PUBLIC skincap_firmware_config skincap_core_track skincap_core_io
-                                              skincap_hal skincap_hal_gpiod
+                                              skincap_hal skincap_hal_panel
                                               skincap_net_udp skincap_net_control spdlog::spdlog)
 skincap_component(skincap_firmware)
 
-# The one place the backend is chosen: the configuration -> a hal::Board (sim, or the devices when
-# both device backends are built).
-add_library(skincap_firmware_board STATIC board/make_board.cpp)
+# The one place the devices are chosen (board/): the configuration -> a hal::Board (sim, or the
+# devices when both device backends are built), and the panel's real gpio lines (with gpiod).
+add_library(skincap_firmware_board STATIC board/make_board.cpp board/panel_lines.cpp)
 target_include_directories(skincap_firmware_board PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/board/include)
 target_link_libraries(skincap_firmware_board PUBLIC skincap_firmware_config skincap_hal_sim
-                                             PRIVATE spdlog::spdlog)
+                                             skincap_hal_panel PRIVATE spdlog::spdlog)
 skincap_component(skincap_firmware_board)
+if(SKINCAP_WITH_GPIOD)
+  target_link_libraries(skincap_firmware_board PRIVATE skincap_hal_gpiod)
+  target_compile_definitions(skincap_firmware_board PRIVATE SKINCAP_HAVE_GPIOD=1)
+else()
+  target_compile_definitions(skincap_firmware_board PRIVATE SKINCAP_HAVE_GPIOD=0)
+endif()
 if(SKINCAP_WITH_LIBCAMERA AND SKINCAP_WITH_GPIOD)
   target_link_libraries(skincap_firmware_board PRIVATE skincap_hal_device)
   target_compile_definitions(skincap_firmware_board PRIVATE SKINCAP_HAVE_DEVICES=1)

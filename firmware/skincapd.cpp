@@ -19,11 +19,13 @@
 #include <yaml-cpp/yaml.h>
 #include <CLI/CLI.hpp>
 
+#include "skincap/core/io/file.hpp"
 #include "skincap/firmware/config.hpp"
 #include "skincap/firmware/controller.hpp"
 #include "skincap/firmware/make_board.hpp"
+#include "skincap/firmware/panel_lines.hpp"
 #include "skincap/firmware/pipeline.hpp"
-#include "skincap/hal/gpiod/panel.hpp"
+#include "skincap/hal/panel/panel.hpp"
 #include "skincap/net/control/control_server.hpp"
 
 namespace {
@@ -65,12 +67,7 @@ bool write_summary(const std::filesystem::path& file, const firmware::Health& h,
         std::visit([&e](auto v) { e << v; }, f.get(h));
     }
     e << YAML::EndMap;
-    const auto tmp = file.string() + ".tmp";
-    FILE* f = std::fopen(tmp.c_str(), "w");
-    if (f == nullptr)
-        return false;
-    const bool ok = std::fprintf(f, "%s\n", e.c_str()) > 0 && std::fclose(f) == 0;
-    return ok && std::rename(tmp.c_str(), file.c_str()) == 0;
+    return core::write_file_atomically(file, std::string(e.c_str()) + "\n").ok();
 }
 
 int run(int argc, char** argv) {
@@ -187,39 +184,20 @@ int run(int argc, char** argv) {
     } else {
         spdlog::info("control: no control.key_file, the control port is not opened");
     }
-    std::unique_ptr<hal::gpiod::Button> button;
-    std::unique_ptr<hal::gpiod::StatusLed> led;
+    firmware::Panel panel;
     if (cfg->panel.enabled) {
-        hal::gpiod::ButtonConfig bc;
-        bc.active_low = cfg->panel.button_active_low;
-        bc.long_press_ns = int64_t(cfg->panel.long_press_ms) * 1'000'000;
-        auto on_press = [&controller](hal::gpiod::Press p) { controller.on_press(p); };
-        Result<std::unique_ptr<hal::gpiod::Button>> b = make_error(Errc::internal, "");
-        Result<std::unique_ptr<hal::gpiod::StatusLed>> l = make_error(Errc::internal, "");
-        if (cfg->backend == firmware::Backend::hardware) {
-            b = hal::gpiod::open_button(cfg->panel.chip, std::to_string(cfg->panel.button_line), bc,
-                                        on_press);
-            l = hal::gpiod::open_status_led(cfg->panel.chip, std::to_string(cfg->panel.led_line),
-                                            cfg->panel.led_active_low);
-        } else {
-            // Sim lines: nothing presses this button; the LED's pattern goes to the journal.
-            b = hal::gpiod::Button::start(
-                std::make_unique<hal::gpiod::ScriptedInputLine>("sim-button"), bc, on_press);
-            l = hal::gpiod::StatusLed::start(
-                std::make_unique<hal::gpiod::RecordingLine>(4096, "sim-led"),
-                cfg->panel.led_active_low);
-        }
-        if (!b || !l) {
-            spdlog::error("panel: {}", !b ? b.error().message : l.error().message);
+        auto p = firmware::open_panel(
+            *cfg, [&controller](hal::panel::Press x) { controller.on_press(x); });
+        if (!p) {
+            spdlog::error("panel: {}", p.error().message);
             control_stop = true;
             if (control_thread.joinable())
                 control_thread.join();
             (void)(*pipeline)->stop();
             return 1;
         }
-        button = std::move(*b);
-        led = std::move(*l);
-        controller.set_led(led.get());
+        panel = std::move(*p);
+        controller.set_led(panel.led.get());
     }
     sd_notify(0, "READY=1\nSTATUS=capturing");
     spdlog::info("capturing at {} Hz, streaming to {}", cfg->trigger.rate_hz,
@@ -270,15 +248,15 @@ int run(int argc, char** argv) {
             sd_notifyf(0, "STATUS=%s", line.c_str());
         }
     }
-    if (button)
-        button->stop();
+    if (panel.button)
+        panel.button->stop();
     // The pipeline first: a rest capture the control thread waits on ends ("stopped").
     control_stop = true;
     auto st = (*pipeline)->stop();
     if (control_thread.joinable())
         control_thread.join();
-    if (led)
-        led->stop();
+    if (panel.led)
+        panel.led->stop();
     const auto h = (*pipeline)->health();
     spdlog::info("{}", firmware::health_line(h));
     const net::control::ControlCounters cc =

@@ -8,7 +8,7 @@ set -euo pipefail
 cd "${1:-$(dirname "$0")/..}"
 fail=0
 check() {  # check <folder> <regex of forbidden includes> <why>
-  [ -d "$1" ] || return 0
+  [ -e "$1" ] || return 0
   local hits
   hits=$(grep -rnE "^\s*#\s*include\s*[<\"]($2)" "$1" --include='*.cpp' --include='*.hpp' --include='*.h' || true)
   if [ -n "$hits" ]; then
@@ -47,5 +47,20 @@ check net 'skincap/core/(track|capture|io|anim|sim)/' "core beyond base (the mes
 check net/wire 'sodium|nlohmann/|boost/|asio|skincap/net/(udp|control)/' "crypto, JSON, Asio or the transports"
 check net/udp 'sodium|nlohmann/|skincap/net/control/' "the control channel"
 check net/control 'skincap/net/udp/' "the mesh stream's transport"
+# Inside hal: the contract (include/skincap/hal/*.hpp) includes neither backend/ nor a backend;
+# only the device backends touch device libraries, and no backend includes another.
+hits=$(grep -nE '^\s*#\s*include\s*[<"](skincap/hal/[a-z_]+/|libcamera/|gpiod)' hal/include/skincap/hal/*.hpp 2>/dev/null || true)
+if [ -n "$hits" ]; then
+  echo "layering: hal's contract must not include backend/, a backend or a device library:"; echo "$hits"; fail=1
+fi
+check hal/sim    'skincap/hal/(replay|panel|libcamera|gpiod|device)/|libcamera/|gpiod' "another backend or a device library"
+check hal/replay 'skincap/hal/(sim|panel|libcamera|gpiod|device)/|libcamera/|gpiod' "another backend or a device library"
+check hal/panel  'skincap/hal/(sim|replay|libcamera|gpiod|device)/|libcamera/|gpiod' "another backend or a device library"
+# firmware: the daemon runs on a hal::Board and knows neither the sim world nor a device. Only its
+# board factory (firmware/board/) chooses and makes the board.
+fw_forbidden='skincap/core/(sim|anim)/|skincap/hal/(sim|device|libcamera|gpiod|replay)/|libcamera/|gpiod'
+check firmware/src "$fw_forbidden" "the sim world, animation export or a device backend (firmware/board/ chooses the board)"
+check firmware/include "$fw_forbidden" "the sim world, animation export or a device backend (firmware/board/ chooses the board)"
+check firmware/skincapd.cpp "$fw_forbidden" "the sim world, animation export or a device backend (firmware/board/ chooses the board)"
 [ "$fail" = 0 ] && echo "layering: ok"
 exit "$fail"

@@ -62,9 +62,14 @@ Result<std::unique_ptr<hal::Board>> make_device_board(const DaemonConfig& cfg) {
 
 Result<hal::sim::SimBoardConfig> sim_board_config(const DaemonConfig& cfg) {
     const auto scenario = core::scenario_from_name(cfg.sim.scenario);
-    if (!scenario)
-        return make_error(Errc::invalid_argument,
-                          "sim.scenario: unknown '" + cfg.sim.scenario + "'");
+    if (!scenario) {
+        std::string names;
+        for (const std::string& n : core::scenario_names())
+            names += (names.empty() ? "" : ", ") + n;
+        return make_error(Errc::invalid_argument, cfg.source.string() +
+                                                      ": sim.scenario: unknown scenario '" +
+                                                      cfg.sim.scenario + "' (" + names + ")");
+    }
     hal::sim::SimBoardConfig c;
     c.scenario = *scenario;
     c.seed = cfg.sim.seed;

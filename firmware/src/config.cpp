@@ -9,8 +9,6 @@
 
 #include <yaml-cpp/yaml.h>
 
-#include "skincap/core/sim/scene.hpp"
-
 namespace skincap::firmware {
 namespace {
 
@@ -116,10 +114,9 @@ DaemonConfig parse(const YAML::Node& root) {
                   n, k,
                   {{"scenario",
                     [&](const YAML::Node& v, const std::string& kk) {
+                        // Checked against the sim's scenarios where the board is made
+                        // (firmware/board/): the daemon itself knows no sim world.
                         c.sim.scenario = text(v, kk);
-                        if (!core::scenario_from_name(c.sim.scenario))
-                            throw Bad{kk, "unknown scenario '" + c.sim.scenario +
-                                              "' (rest, bulge, occlusion, fast, flexion)"};
                     }},
                    {"seed", [&](const YAML::Node& v,
                                 const std::string& kk) { c.sim.seed = u32(v, kk, 0, UINT32_MAX); }},

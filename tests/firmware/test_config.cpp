@@ -74,7 +74,6 @@ TEST(DaemonConfig, RejectsUnknownKeysNamingThem) {
 TEST(DaemonConfig, RejectsBadValuesNamingTheKey) {
     const std::pair<const char*, const char*> cases[] = {
         {"backend: camera\n", "backend: must be sim or hardware"},
-        {"sim: {scenario: dance}\n", "sim.scenario: unknown scenario 'dance'"},
         {"trigger: {line: -1}\n", "trigger.line: must be in [0, 1023], got -1"},
         {"trigger: {rate_hz: fast}\n", "trigger.rate_hz: must be a number"},
         {"trigger: {rate_hz: 1000}\n", "trigger.rate_hz: must be in"},

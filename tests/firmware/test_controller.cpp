@@ -19,7 +19,8 @@
 #include "skincap/core/io/take.hpp"
 #include "skincap/core/track/lattice.hpp"
 #include "skincap/firmware/make_board.hpp"
-#include "skincap/hal/gpiod/lines.hpp"
+#include "skincap/hal/panel/panel.hpp"
+#include "skincap/hal/sim/gpio_lines.hpp"
 #include "skincap/hal/sim/sim_board.hpp"
 
 namespace skincap::firmware {
@@ -189,21 +190,21 @@ TEST_F(ControllerTest, RestStartStopTakesFetch) {
 }
 
 TEST_F(ControllerTest, ButtonAndLedThroughTheSimLines) {
-    auto in = std::make_unique<hal::gpiod::ScriptedInputLine>("sim-button");
-    hal::gpiod::ScriptedInputLine* button_line = in.get();
-    hal::gpiod::ButtonConfig bc;
+    auto in = std::make_unique<hal::sim::ScriptedInputLine>("sim-button");
+    hal::sim::ScriptedInputLine* button_line = in.get();
+    hal::panel::ButtonConfig bc;
     bc.long_press_ns = 600'000'000;
-    auto button = hal::gpiod::Button::start(std::move(in), bc,
-                                            [&](hal::gpiod::Press p) { ctl_->on_press(p); });
+    auto button = hal::panel::Button::start(std::move(in), bc,
+                                            [&](hal::panel::Press p) { ctl_->on_press(p); });
     ASSERT_TRUE(button.ok()) << button.error().message;
-    auto out = std::make_unique<hal::gpiod::RecordingLine>(100000, "sim-led");
-    hal::gpiod::RecordingLine* led_line = out.get();
-    auto led = hal::gpiod::StatusLed::start(std::move(out));
+    auto out = std::make_unique<hal::sim::RecordingLine>(100000, "sim-led");
+    hal::sim::RecordingLine* led_line = out.get();
+    auto led = hal::panel::StatusLed::start(std::move(out));
     ASSERT_TRUE(led.ok());
     ctl_->set_led(led->get());
     ASSERT_TRUE(eventually([&] {
         ctl_->tick(mono_ns());
-        return ctl_->led_pattern() == hal::gpiod::LedPattern::idle;
+        return ctl_->led_pattern() == hal::panel::LedPattern::idle;
     }));
     // Active low: pressed pulls the line down. A 150 ms press is short: the rest pose. A finger
     // presses again only after it has let go: the next press starts 100 ms after the last release
@@ -222,14 +223,14 @@ TEST_F(ControllerTest, ButtonAndLedThroughTheSimLines) {
     ASSERT_TRUE(eventually([&] {
         ctl_->tick(mono_ns());
         return pipeline_->health().rest.vertices > 0 &&
-               ctl_->led_pattern() == hal::gpiod::LedPattern::tracking;
+               ctl_->led_pattern() == hal::panel::LedPattern::tracking;
     })) << call("status").body.dump();
     EXPECT_TRUE(eventually([&] { return led_line->level(); }));  // tracking: steady on
     // A long press starts a take, another stops it.
     press(900'000'000);
     ASSERT_TRUE(eventually([&] {
         ctl_->tick(mono_ns());
-        return ctl_->led_pattern() == hal::gpiod::LedPattern::recording;
+        return ctl_->led_pattern() == hal::panel::LedPattern::recording;
     })) << call("status").body.dump();
     const std::string take = call("status").body["state"]["take"];
     EXPECT_EQ(take.rfind("take-", 0), 0u) << take;
@@ -237,7 +238,7 @@ TEST_F(ControllerTest, ButtonAndLedThroughTheSimLines) {
     press(900'000'000);
     ASSERT_TRUE(eventually([&] {
         ctl_->tick(mono_ns());
-        return ctl_->led_pattern() == hal::gpiod::LedPattern::tracking;
+        return ctl_->led_pattern() == hal::panel::LedPattern::tracking;
     }));
     EXPECT_TRUE(fs::is_directory(cfg_.record_dir / take));
     const auto c = ctl_->counters();
@@ -285,7 +286,7 @@ TEST(ControllerFaults, RestCaptureWithoutFramesFailsAndSaysWhy) {
     EXPECT_NE(reply.error.find("no frames"), std::string::npos) << reply.error;
     EXPECT_EQ(reply.body["state"]["mode"], "idle");
     ctl.tick(mono_ns());
-    EXPECT_EQ(ctl.led_pattern(), hal::gpiod::LedPattern::fault);
+    EXPECT_EQ(ctl.led_pattern(), hal::panel::LedPattern::fault);
     r.command = "start";
     r.args = {{"name", "x"}};
     const auto no_dir = ctl.handle(r);
@@ -400,6 +401,18 @@ TEST(PipelineBoard, RunsOnAnInjectedBoard) {
     EXPECT_EQ(h.score.frames, h.core.tracked);  // the hook saw every mesh, health the score
     EXPECT_DOUBLE_EQ(h.score.coverage, 0.5);
     EXPECT_EQ(h.mode, Mode::stopped);
+}
+
+// The sim's scenarios are known where the board is made, not by the configuration's parser.
+TEST(PipelineBoard, UnknownSimScenarioNamesTheKeyAndTheChoices) {
+    DaemonConfig cfg;
+    cfg.source = "box.yml";
+    cfg.sim.scenario = "dance";
+    auto sc = sim_board_config(cfg);
+    ASSERT_FALSE(sc.ok());
+    EXPECT_EQ(sc.error().message,
+              "box.yml: sim.scenario: unknown scenario 'dance' (rest, bulge, occlusion, fast, "
+              "flexion)");
 }
 
 TEST(PipelineBoard, NoBoardIsAnError) {
