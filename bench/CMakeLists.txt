@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Google Benchmark programs: built by the test command, run on demand (README, "Benchmarks").
 #   skincap_bench(<name> SOURCES ... LIBS ...)
 function(skincap_bench name)

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The benchmarks' input: full-size stereo pairs of the simulated suit, rendered once (outside any
 // timing) at 60 Hz from t0_ns. A scene that cannot be made ends the benchmark program.
 #pragma once

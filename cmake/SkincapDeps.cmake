@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Finds skincap's dependencies. A missing one stops configuration with the Debian package to install;
 # scripts/install-deps.sh installs them all.
 find_package(PkgConfig QUIET)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Compile options for project code only (third-party headers come in through imported targets,
 # which CMake treats as system headers, so -Werror never fires on them).
 add_library(skincap_options INTERFACE)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # skincap core, in rooms by subject (README.md; docs/architecture.md): one static library each.
 # Standard library, Eigen and OpenCV only; scripts/check-layering.sh checks the includes between
 # rooms as these links allow them:

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # skincapd, the daemon on the box, and skincap_firmware, its pipeline as a library (the daemon's
 # main and the tests link it). Builds on core, hal (the board: sim or devices), net; libsystemd for
 # sd_notify, yaml-cpp for the configuration, spdlog for the journal.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // skincapd: the capture daemon. Reads its configuration, builds the pipeline (trigger -> cameras
 // -> pairing -> core -> UDP stream, optional raw recording), and talks to systemd: READY=1 once
 // capturing, STATUS= with the health line, WATCHDOG=1 from the main loop (which also watches the

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # skincap_hal: the contract (include/skincap/hal/: camera, trigger, line and clock interfaces, the
 # rig and the paired capture), the helpers backends share (include/skincap/hal/backend/,
 # src/backend/), and one folder per backend. Builds on core (base, capture) only; a device backend adds its

@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# SPDX-License-Identifier: Apache-2.0
 # The accuracy table of Core I and II: for each scenario, a simulated take (1456x1088, arm ~1 m away, 20 mm
 # squares, seed 3), reconstructed with the box's core code and scored against the simulator's
 # ground truth (state-0 RMSE and max error, coverage, identity errors, states 1 and 2, the

@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# SPDX-License-Identifier: Apache-2.0
 # Dependencies run one way (docs/architecture.md). CMake links give each target what it may link;
 # all of core's rooms share one include root, so this checks what links cannot: which room's
 # headers each folder includes, and the system headers core must not touch (sockets, threads,

@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# SPDX-License-Identifier: Apache-2.0
 # README's main command: installs what is missing, builds, starts skincapd in simulation (sim
 # trigger and sim cameras rendering the occlusion scenario, then the box's own pairing, core and
 # publisher) streaming over loopback to `skincap recv` for a bounded number of frames, and prints

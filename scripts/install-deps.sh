@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# SPDX-License-Identifier: Apache-2.0
 # Installs what skincap needs on Debian 12, and only what is missing (idempotent).
 #   scripts/install-deps.sh            host build, tests, benchmarks
 #   scripts/install-deps.sh --arm64    also the aarch64 cross toolchain, qemu-user and the arm64 sysroot
@@ -17,6 +18,7 @@ done
 # Host packages. Each is named here and in cmake/SkincapDeps.cmake's error messages.
 host_pkgs=(
   build-essential cmake ninja-build pkg-config git file
+  ccache          # the test command's trees share compiled objects (scripts/test.sh)
   clang clang-format clang-tidy libclang-rt-14-dev
   libopencv-dev libeigen3-dev libboost-dev libgpiod-dev libcamera-dev libsystemd-dev
   libgtest-dev libgmock-dev libbenchmark-dev

@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# SPDX-License-Identifier: Apache-2.0
 # The test command (README.md; .ci/run runs exactly this): installs what is missing, checks formatting,
 # builds the host, host-minimal (no device backends), sanitizer and aarch64 trees with their
 # benchmarks, and runs every test suite (the aarch64 one under qemu-user).
@@ -17,6 +18,15 @@ stamp "dependencies"
 scripts/install-deps.sh $arm
 stamp "format"
 scripts/check-format.sh
+
+# ccache, with its cache inside build/: the host-minimal tree compiles mostly the same sources with
+# the same flags as host, so it costs little more than its configure and link (relative paths:
+# CCACHE_BASEDIR; every tree is build/<preset>, so the object paths match).
+if command -v ccache >/dev/null; then
+  export CMAKE_C_COMPILER_LAUNCHER=ccache CMAKE_CXX_COMPILER_LAUNCHER=ccache
+  export CCACHE_DIR=${CCACHE_DIR:-$PWD/build/ccache} CCACHE_BASEDIR=$PWD CCACHE_NOHASHDIR=1
+  mkdir -p build; ccache --zero-stats >/dev/null
+fi
 
 passed=0 failed=0 status=0
 for p in "${presets[@]}"; do
@@ -42,5 +52,6 @@ for p in "${presets[@]}"; do
   fi
 done
 stamp "done"
+command -v ccache >/dev/null && ccache --show-stats 2>/dev/null | grep -E 'hit|miss' | head -n 3 || true
 echo "all presets (${presets[*]}): $passed passed, $failed failed"
 exit "$status"

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Tests mirror the components. Each test executable links only the component it tests.
 #   skincap_test(<name> SOURCES ... LIBS ... [LABELS heavy ...])
 # `heavy`: minutes under qemu's emulation; left out of the aarch64 test preset (README, "Tests").

@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# SPDX-License-Identifier: Apache-2.0
 # scripts/check-layering.sh must fail on a wrong include: on a copy of the tree, each case below
 # adds one include against the rules and expects the check to fail naming the file; the untouched
 # copy must pass.
@@ -35,6 +36,11 @@ core/src/track/tracker.cpp|thread
 net/wire/src/wire_codec.cpp|sodium.h
 net/wire/src/wire_codec.cpp|skincap/core/track/tracker.hpp
 hal/src/clock.cpp|skincap/net/udp/udp_publisher.hpp
+hal/sim/src/sim_board.cpp|skincap/hal/device/device_board.hpp
+firmware/src/pipeline.cpp|skincap/hal/sim/sim_board.hpp
+firmware/src/controller.cpp|skincap/core/sim/scene.hpp
+firmware/include/skincap/firmware/pipeline.hpp|skincap/hal/libcamera/libcamera_camera.hpp
+firmware/skincapd.cpp|skincap/core/anim/export.hpp
 CASES
 rm -rf "$work"
 exit "$status"

@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# SPDX-License-Identifier: Apache-2.0
 # A missing dependency must stop configuration with a message naming the Debian package. CMake's
 # CMAKE_DISABLE_FIND_PACKAGE_<name> makes find_package behave as if the package were not installed.
 #   check-missing-dependency.sh <source-dir> <scratch-dir> <PackageName> <debian-package>

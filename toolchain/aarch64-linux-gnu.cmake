@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Cross-compiles skincap for 64-bit ARM (Raspberry Pi 5 / CM4 class boards) with Debian's
 # g++-aarch64-linux-gnu against the arm64 sysroot made by toolchain/make-sysroot.sh. Tests run under
 # qemu-user: CMAKE_CROSSCOMPILING_EMULATOR makes ctest execute the ARM binaries for real.

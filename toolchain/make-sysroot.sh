@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# SPDX-License-Identifier: Apache-2.0
 # Makes the arm64 sysroot that toolchain/aarch64-linux-gnu.cmake builds against, from Debian 12's arm64
 # packages (mmdebstrap --variant=extract: unpacked, no maintainer scripts run, no root filesystem booted).
 # Idempotent: a stamp records the package list; a matching sysroot is reused.

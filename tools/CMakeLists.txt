@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # The `skincap` workstation command: one program, one source pair per subcommand.
 add_executable(skincap
   skincap/main.cpp

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "skincap/firmware/make_board.hpp"
 
 #include <spdlog/spdlog.h>

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "skincap/firmware/panel_lines.hpp"
 
 #include "skincap/hal/sim/gpio_lines.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The capture and core threads' counters: pairs, pairing faults, tracking, publishing and the
 // latency windows, with the stream's destination. Its own lock guards all of it (never held while
 // calling out).

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Rest-pose capture (paper 5.1): a request (from the controller's thread, or the one at start
 // with rest.at_start: learn) is tried on the core's thread against each pair triggered after its
 // countdown, until one shows the fabric or its deadline passes; the asking thread waits for the

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The state store: state_dir's rest model (rest_model.yml, written when one is learned) and the
 // tracker's snapshot (tracker_state.yml, every tracking_state.save_period_ms on its own thread
 // at idle priority, and at stop), and resuming from both at start. Its own lock guards only its

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The take recorder: which take runs (its name, whether it records and/or streams), and the raw
 // pairs of a recording take copied by the core's thread into a drop-oldest queue and written by
 // the recorder's own thread (idle priority: encoding is the heaviest, least urgent work) to

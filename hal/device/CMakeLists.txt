@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # skincap_hal_device: the box's devices as a hal::Board (libcamera cameras, gpiod trigger line).
 add_library(skincap_hal_device STATIC src/device_board.cpp)
 target_include_directories(skincap_hal_device PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # skincap_hal_gpiod: the libgpiod 1.6 transport (hal's line interfaces on real lines) and
 # GpiodTrigger, hal's LineTrigger (pulse train master or edge-timestamping slave) on the lines it
 # opens. Only src/gpiod_lines.cpp includes gpiod.h.

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # skincap_hal_libcamera: the IMX296 cameras through libcamera (Debian 12: 0.0.3), and
 # skincap-camcheck, which lists the cameras and opens one (the no-camera path is a ctest).
 add_library(skincap_hal_libcamera STATIC src/libcamera_camera.cpp)

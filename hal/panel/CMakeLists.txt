@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # skincap_hal_panel: the box's panel (push button, status LED and its patterns) on hal's line
 # interfaces. No device library: the daemon hands it real lines (hal/gpiod) or sim lines (hal/sim).
 add_library(skincap_hal_panel STATIC src/panel.cpp)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # skincap_hal_sim: the simulated rig (trigger line, trigger, cameras rendering a SceneSource) and
 # the sim GPIO lines (RecordingLine, ScriptedInputLine).
 # suit_scene_source.cpp and prerendered_source.cpp are the only files that call core's renderer;

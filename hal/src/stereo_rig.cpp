@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "skincap/hal/stereo_rig.hpp"
 
 namespace skincap::hal {

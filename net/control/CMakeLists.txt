@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # The control channel (docs/control-protocol.md). skincap_net_control_codec: frames, MACs and
 # requests (libsodium's HMAC-SHA-256, JSON bodies); pure, so the fuzz tree fuzzes its decoders.
 # skincap_net_control: its TCP transport (server on the box, client on the workstation).

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # skincap_net_udp: the mesh stream's Boost.Asio transport (endpoint, publisher, receiver with its
 # reassembly), and the box-to-workstation clock offset.
 add_library(skincap_net_udp STATIC

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # skincap_net_wire: the wire format (docs/wire-format.md: types, CRC, codec, encoder, decoder) and
 # the stream recording (docs/stream-recording.md). Pure: core's base only, no crypto, no JSON.
 add_library(skincap_net_wire STATIC

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // A fresh directory under the system temp dir for one test, removed at its end. The random suffix
 // keeps concurrent runs (host and sanitizer trees) apart; it does not reach the test's logic.
 #pragma once

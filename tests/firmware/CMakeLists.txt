@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Tests of firmware/: the configuration parser, and skincapd itself run in simulation.
 skincap_test(test_firmware_config SOURCES test_config.cpp LIBS skincap_firmware_config)
 # The panel on real gpio lines: the missing chip named, or (SKINCAP_WITH_GPIOD=OFF) no gpio lines.
@@ -10,7 +11,7 @@ skincap_test(test_controller SOURCES test_controller.cpp LIBS skincap_firmware s
 target_include_directories(test_controller PRIVATE ${PROJECT_SOURCE_DIR}/firmware/src)
 # skincapd run as a program (with `skincap recv`): host trees only, like the tools' end-to-end tests.
 if(NOT CMAKE_CROSSCOMPILING)
-  skincap_test(test_skincapd SOURCES test_skincapd.cpp LIBS skincap_core_io skincap_net_wire yaml-cpp
+  skincap_test(test_skincapd SOURCES test_skincapd.cpp LIBS skincap_core_io skincap_net_wire skincap_net_control_codec yaml-cpp
                nlohmann_json::nlohmann_json LABELS heavy)
   target_compile_definitions(test_skincapd PRIVATE SKINCAPD_BIN="$<TARGET_FILE:skincapd>"
                                                    SKINCAP_BIN="$<TARGET_FILE:skincap>")

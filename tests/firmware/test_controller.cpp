@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The box's operator in process: skincapd's pipeline in simulation (sim trigger and cameras, the
 // real pairing, core, publisher and recorder) driven through the Controller, as the control
 // channel and the panel drive it: rest pose, takes, listing and fetching, refusals; the button

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The panel on real lines (firmware's open_button / open_status_led): no gpio chip on the build
 // machines, so a build with libgpiod reports the missing chip by name, and a build without it
 // (SKINCAP_WITH_GPIOD=OFF) says it has no gpio lines.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // skincapd end to end in simulation: the daemon (sim trigger and cameras on the wall clock, the
 // real pairing, core and publisher) streams to `skincap recv` over loopback; systemd's notify
 // protocol against a fake NOTIFY_SOCKET; SIGTERM; a restart that resumes from the state dir.

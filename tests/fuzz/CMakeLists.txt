@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # libFuzzer targets for every parser of outside input (takes, configs, datagrams). Built by the `fuzz`
 # preset (clang); each runs a bounded number of executions as a test, longer on demand:
 #   build/fuzz/tests/fuzz/<target> -max_total_time=600 <corpus-dir>

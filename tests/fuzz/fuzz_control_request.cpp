@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // libFuzzer: control channel frames come from the network (docs/control-protocol.md). The box's
 // request decoder and the workstation's reply and hello decoders must refuse anything malformed
 // with a cause, never crash, and accept only what re-encodes to the same request. Each input is

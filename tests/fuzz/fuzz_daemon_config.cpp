@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // libFuzzer target for skincapd's configuration parser (firmware/skincapd.yml): any bytes must give
 // a configuration or an error naming the origin, never crash, throw or hang; what parses must have
 // its values inside the documented ranges.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // libFuzzer: PLY mesh frames come from outside (recorded streams, other tools): parse_ply must
 // reject anything malformed with an error, never crash, and round-trip what it accepts.
 #include <cstddef>

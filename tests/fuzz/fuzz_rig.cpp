@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // libFuzzer target for the rig and target skeleton files (docs/rig-format.md), parsed from memory
 // by OpenCV FileStorage: each must return a value or an Error naming the file, never crash, throw
 // or hang; a rig that parses is consistent (one root, parents before children, names unique).

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // libFuzzer: stream recordings come from disk (a recorder killed mid-write, a copied or damaged
 // file): the reader must reject a bad header with an error, skip torn and corrupt records with a
 // count, never crash, and what it returns must round-trip through the writer's record encoding.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // libFuzzer target for the take format's parsers of outside input (docs/take-format.md): the same
 // bytes go to the frames.csv and gt/NNNNNN.csv parsers, to the calib.yml, fabric.yml and take.yml
 // parsers (OpenCV FileStorage from memory) and to the PGM frame check. Each must return a value or

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // libFuzzer: datagrams come from the network. The decoder must count and drop anything malformed,
 // never crash, and output only frames that are internally consistent. The input is pushed whole
 // as one datagram, then split as a sequence of datagrams (2-byte little-endian length prefixes)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Tests of hal/.
 skincap_test(test_hal_interfaces SOURCES test_hal_interfaces.cpp LIBS skincap_hal)
 skincap_test(test_hal_sim SOURCES test_sim_trigger.cpp test_sim_camera.cpp test_sim_pipeline.cpp

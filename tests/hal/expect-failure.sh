@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# SPDX-License-Identifier: Apache-2.0
 # Runs a command that must fail: passes when it exits non-zero and its output (stdout + stderr)
 # matches REGEX (grep -E). For error paths of programs, e.g. skincap-camcheck without a camera.
 #   expect-failure.sh REGEX COMMAND [ARGS...]

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // A cheap scene for the sim tests: each image carries, in its first bytes, the pulse index it was
 // rendered for and its view, so a test can tell from the pixels whether a pair is mis-paired.
 #pragma once

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The gpiod trigger: the line trigger (tests/hal/test_line_trigger.cpp) on the lines it opens, and
 // the errors for a missing chip or line (no gpio chip on the build machines).
 #include <gtest/gtest.h>

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The backend-neutral parts of hal: clock, frames and their buffers, the frame queue, the rig.
 #include <gtest/gtest.h>
 

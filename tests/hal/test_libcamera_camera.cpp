@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The libcamera backend as far as it runs without a camera: selection by model, index and id
 // (with the message naming what was looked for), and, on a machine with no camera, open()'s
 // not_found. The real-camera paths (configure, capture, restart) need the box: skipped here.

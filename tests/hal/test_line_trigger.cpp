@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The line trigger (hal's backend, the driver the box's GpiodTrigger is) on sim lines: the pulse
 // scheduler's edges (order, levels, widths never short of their deadlines), the edges it reports,
 // slave edges from an input line. No timing upper bounds: tests do not depend on the machine's

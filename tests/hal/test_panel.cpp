@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The panel: press classification (pure, exact, against a reference computed from the header's
 // definition over seeded random bouncing presses), the LED patterns (pure, every pattern's period
 // and duty, all pairwise distinguishable), and the button and LED threads through the sim lines

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The replay backend on a small take written with core's TakeWriter.
 #include <gtest/gtest.h>
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // sim trigger -> two sim cameras -> PairedCapture (core::FramePairer), with faults injected: no
 // pair is ever mis-paired (the pixels say which pulse each image was rendered for) and drops are
 // counted.

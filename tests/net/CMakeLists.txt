@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Tests of net/.
 # Simulated 800-vertex sequences (the scene's ground truth per frame): minutes under qemu, hence heavy.
 skincap_test(test_net_wire SOURCES test_wire.cpp LIBS skincap_net_wire skincap_core_sim LABELS heavy)

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The control channel's codec (net/control.hpp, docs/control-protocol.md): round trips, every
 // Reject cause, a flipped bit anywhere failing the MAC, replays by seq and by challenge, sizes,
 // and the key file's errors (missing, malformed, too open, overwrite).

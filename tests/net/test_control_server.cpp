@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The control channel over real TCP on 127.0.0.1 (net/control_server.hpp, control_client.hpp):
 // the owner polls the server from a thread, as skincapd's loop does. A raw socket plays the
 // client where the test must see exactly what the server sends (nothing, after a bad frame), and

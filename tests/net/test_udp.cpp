@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The transport over real UDP sockets on 127.0.0.1: MeshPublisher -> a lossy relay in the test
 // (seeded: drops, reordering, duplicates, truncation, bit flips, a foreign stream) -> UdpReceiver
 // -> StreamReceiver. Every complete frame must equal the sent one within half a quantisation step,

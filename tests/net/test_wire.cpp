@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The wire format (docs/wire-format.md): round trip within half a quantisation step, fragments
 // within the payload limit, keyframes, and the receiver under seeded loss, reordering,
 // duplication, truncation, bit flips, a foreign stream and another version.

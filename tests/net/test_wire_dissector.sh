@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: Apache-2.0
 # tshark with tools/wireshark/skincap.lua reads a capture of real encoded datagrams (written by
 # wire_capture_writer) and must decode the header, metadata and announce fields exactly.
 #   test_wire_dissector.sh WRITER LUA_SCRIPT WORK_DIR   (WRITER: [emulator ...] program)

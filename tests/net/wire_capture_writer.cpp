@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Writes real encoded datagrams for the tools that read them:
 //   wire_capture_writer pcap FILE EXPECTED  a pcap (Ethernet/IPv4/UDP to port 47800) of an
 //       announce and 3 frames (keyframe first) of a simulated 800-vertex mesh, and, per datagram,

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Simulated mesh sequences for the wire-format tests and benchmark: the suit scene's ground truth
 // at 60 fps with the tracker's kind of noise, deterministic (seeded).
 #pragma once

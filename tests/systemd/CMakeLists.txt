@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Tests of systemd/ and the sd_notify test helper. PID 1 is not systemd here: units are checked
 # offline (check-units.sh) and the notify protocol against a fake NOTIFY_SOCKET.
 skincap_test(test_fake_notify_socket SOURCES test_fake_notify_socket.cpp LIBS PkgConfig::SYSTEMD)

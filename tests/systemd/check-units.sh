@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# SPDX-License-Identifier: Apache-2.0
 # Checks of systemd/ (ctest, tests/systemd/CMakeLists.txt). PID 1 is not systemd on the build
 # machines, so everything is offline: unit files are read, never loaded.
 #   check-units.sh verify   SYSTEMD_DIR   systemd-analyze verify; any output on stderr fails

@@ -1,4 +1,5 @@
 #!/usr/bin/env python3
+# SPDX-License-Identifier: Apache-2.0
 """Syntax check of udev rules files (udev(7)): systemd 252 has no `udevadm verify` (253 does).
 
 Each rule is comma-separated KEY[{attr}]OP"value" pairs; match keys take == or !=, assignment keys

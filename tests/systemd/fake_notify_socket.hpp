@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // A stand-in for systemd's notification socket, for tests of sd_notify users (PID 1 is not systemd
 // on the build machines): binds an AF_UNIX datagram socket at a fresh path, points NOTIFY_SOCKET at
 // it for its lifetime, and collects the datagrams ("READY=1\nSTATUS=...") sent to it.

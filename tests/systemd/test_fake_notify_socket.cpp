@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The fake NOTIFY_SOCKET against libsystemd's own sd_notify: what the daemon's tests will rely on.
 #include <gtest/gtest.h>
 #include <systemd/sd-daemon.h>

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Tests of tools/.
 # Runs the built `skincap calibrate` on the sample pairs and reads calib.yml back.
 skincap_test(test_tools_calibrate SOURCES test_calibrate.cpp LIBS skincap_core_io skincap_core_sim LABELS heavy)
@@ -21,7 +22,7 @@ if(NOT CMAKE_CROSSCOMPILING)
   add_dependencies(test_tools_recv_stream skincap)
 endif()
 # Runs `skincap sim`, `reconstruct` and `export`, and reads the OBJ with meshio (python3-meshio).
-skincap_test(test_tools_export SOURCES test_export.cpp LIBS skincap_core_io skincap_core_sim LABELS heavy)
+skincap_test(test_tools_export SOURCES test_export.cpp LIBS skincap_core_anim skincap_core_sim LABELS heavy)
 target_compile_definitions(test_tools_export PRIVATE SKINCAP_BIN="$<TARGET_FILE:skincap>")
 add_dependencies(test_tools_export skincap)
 # The exported files in a real importer: Blender, headless. Registered only where Blender is

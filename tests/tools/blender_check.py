@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Blender's own importers on skincap's export, run headless by test_export_blender:
 #   blender -b --factory-startup --python blender_check.py -- --obj A.obj --pc2 A.pc2 --bvh A.bvh \
 #       --frames 0,3,9 --out result.json

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // A stand-in box for the tests of `skincap ctl`: a real net::control::ControlServer on
 // 127.0.0.1 (ephemeral port, printed as "listening on 127.0.0.1:PORT") with a scripted handler
 // that keeps a mode and a take, and serves the takes of a folder as skincapd does

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Input for the `skincap export` tests: a small simulated take run through `skincap reconstruct`
 // (as test_reconstruct.cpp does), and a rig of five joints along a line of its rest lattice, the
 // middle one named by its pixel in frame 0's left image.

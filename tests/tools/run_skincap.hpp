@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Runs the built `skincap` program for end-to-end tests of its subcommands.
 #pragma once
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // `skincap calibrate` end to end: runs the built program on OpenCV's sample pairs, checks its
 // output and exit code, and reads calib.yml back with the take's reader and with cv::FileStorage.
 #include <stdlib.h>  // mkdtemp

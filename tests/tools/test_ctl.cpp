@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // `skincap ctl` as a program against a stand-in box (ctl_test_server: a real ControlServer with a
 // scripted handler) on 127.0.0.1: what it prints and its exit codes (0 done, 1 refused, 2 bad
 // usage or key, 3 no box), and `fetch` writing byte-identical files and nothing on failure.

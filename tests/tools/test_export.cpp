@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // `skincap export` end to end on a reconstructed simulated take: every file written, the point
 // cache equal to the PLY frames in the documented axes, hidden vertices at their filled position
 // with their state in the side file, the joint named by pixel resolved to its corner, the take's

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Blender 3.4 (Debian), headless, as the reader of `skincap export`: the OBJ imported with a Mesh
 // Cache modifier on the PC2 gives, at several frames, the vertex positions of the PLY frames, and
 // the imported BVH's bones sit on skincap's joints; both within 0.01 mm, in the documented axes

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // `skincap reconstruct` and `skincap score` end to end on a simulated take: PLY frames read back,
 // accuracy scored, and bad input (a corrupt frame mid-take, no fabric, an existing output) refused
 // with a message and a non-zero exit, leaving no half-written result in place.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // `skincap stream` -> `skincap recv` over 127.0.0.1, both the built program, run concurrently:
 // the PLY frames that come out equal those that went in (positions within half a quantisation
 // step), the JSON summary adds up, the raw recording replays to the same files, SIGTERM ends recv

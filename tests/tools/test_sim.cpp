@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // `skincap sim` end to end: runs the built program, reads the take back with core's TakeReader
 // (metadata and ground truth included), and checks that bad arguments fail with a message naming
 // the option.

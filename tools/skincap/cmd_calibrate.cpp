@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // `skincap calibrate`: stereo calibration from chessboard image pairs, written as a take's
 // calib.yml. The computation is skincap::core::calibrate_stereo_from_corners; this file expands the
 // globs, pairs the files, prints progress and the report.

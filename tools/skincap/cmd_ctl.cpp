@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // `skincap ctl`: operates a box over its authenticated control channel
 // (docs/control-protocol.md): status, rest pose, takes (start, stop, list, fetch), stream
 // destination; `keygen` makes the pre-shared key. Exit codes: 0 done, 1 the box refused (its

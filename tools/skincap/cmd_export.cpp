@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // `skincap export`: a reconstructed sequence (the PLY folder of `skincap reconstruct`) out as the
 // files animation software loads: the cage as OBJ + PC2 point cache, its Catmull-Clark preview, the
 // rig's joints as BVH (docs/rig-format.md).

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // `skincap reconstruct`: a take in, one PLY mesh frame per stereo frame out, through the same core
 // code the box runs. Frame 0 is the rest pose (or --rest-model loads a saved one).
 #include <algorithm>

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // `skincap recv`: the workstation end of the stream. Binds (or joins a multicast group),
 // reassembles mesh frames under loss (net::StreamReceiver over net::Decoder), writes every frame as
 // a PLY file in the format of `skincap reconstruct`, records the raw datagrams if asked, shows a

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // `skincap score`: accuracy of a reconstruction (PLY frames) against a simulated take's ground
 // truth: per state RMSE and maximum error, coverage, identity errors.
 #include <cstdio>

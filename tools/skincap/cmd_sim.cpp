@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // `skincap sim`: writes a simulated take. The suit scene (core::SuitScene) is seen by the sim rig
 // (hal::sim: trigger -> two cameras), frames are paired by hal::PairedCapture exactly as on the
 // box, and every pair goes to core::TakeWriter with its metadata and the scene's ground truth at

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // `skincap stream`: replays a reconstructed sequence (PLY mesh frames, e.g. from `skincap
 // reconstruct`) over UDP through the box's own publisher (net::MeshPublisher), at a fixed rate, so
 // the workstation side can be developed and tested without a box.

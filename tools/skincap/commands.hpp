@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Each subcommand of `skincap` registers itself on the app and returns the function that runs it.
 #pragma once
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // `skincap`: the workstation command. Subcommands are registered from commands.hpp; exceptions end
 // here as a message and a non-zero exit.
 #include <cstdio>

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Progress of long work on the terminal: one line redrawn in place when stderr is a terminal, a
 // line every tenth of the work otherwise (logs, CI), so nobody stares at a silent command.
 #pragma once

@@ -1,3 +1,4 @@
+-- SPDX-License-Identifier: Apache-2.0
 -- Wireshark dissector for the skincap wire format (docs/wire-format.md), protocol version 1.
 -- Use: wireshark -X lua_script:tools/wireshark/skincap.lua capture.pcap
 --   or copy it into ~/.local/lib/wireshark/plugins/.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // TakeWriter::write_frame of a rendered 1456x1088 stereo pair (the simulated suit, 8 frames of the
 // bulge scenario in turn) in PGM against the baseline in the same binary, PNG at zlib level 1 (the
 // take's default). The box records at 60 Hz: a pair has 16.7 ms, encoding and writing included.

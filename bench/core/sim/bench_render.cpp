@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The simulated scene's renderer: stereo pairs per second at the IMX296's 1456x1088, with the
 // photometric effects on (blur and noise), against a baseline in the same binary: the photometric
 // post-processing alone (the same cv::GaussianBlur, cv::RNG normal fill and saturating add over two
@@ -8,9 +9,9 @@
 #include <benchmark/benchmark.h>
 
 #include <cstdint>
-#include <optional>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 
 #include "skincap/core/sim/scene.hpp"
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Hole filling (paper 6.4), measured the paper's way: the simulator's scenarios (20 mm squares,
 // seed 3, 120 frames at 60 fps) are tracked; at every frame a seeded set of triangulated vertices
 // (also triangulated at t-1) is hidden as single points and patches of up to 3x3, filled by each

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // One-view occluded points (paper 6.3): solve_one_view() on patches of 1, 10 and 30 one-view
 // corners of a 20 mm grid on a cylinder (radius 60 mm, 1 m away), stretched 2 % and moved between
 // the two frames, with 4-neighbour edges (diag = 0) or the quads' diagonals too (diag = 1); and

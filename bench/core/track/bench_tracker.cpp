@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The per-frame core step (paper 5.2 to 6.2: predict, refine on the X-corners, triangulate,
 // validate) on both views of 1456x1088, next to a plain OpenCV pipeline on the same frames
 // (goodFeaturesToTrack once; per frame calcOpticalFlowPyrLK 21x21, 3 levels, cornerSubPix,

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // X-corner detector at the camera's resolution (1456x1088) on a seeded synthetic checker with
 // ~800 corners, next to OpenCV's corner detectors on the same image in the same run. OpenCV runs
 // single-threaded (cv::setNumThreads(1)), like our detector.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Timing of the gpiod trigger's pulse schedule on this host: every edge's actual time (read inside
 // the sim line's set(), as a gpiod ioctl would be) minus its deadline, over a train at 60 Hz
 // (10 s by default; SKINCAP_JITTER_SECONDS overrides). Reports mean, p50, p99 and max lateness of

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The simulated rig end to end: sim trigger -> two sim cameras rendering core::SuitScene at
 // 1456x1088 -> hal::PairedCapture, pairs per second. Baseline in the same binary: the same rig with
 // a scene source that only fills the buffer, so the ratio is the renderer's share.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The wire format (docs/wire-format.md): encode and decode time per 800-vertex frame, and bytes
 // per vertex over the simulator's 60 fps sequences (every byte of every datagram, keyframes every
 // 60 frames included). Baseline: raw float32 x, y, z + 1 state byte per vertex (13 bytes) copied
@@ -9,7 +10,7 @@
 #include <cstring>
 #include <map>
 
-#include "../tests/net/wire_sequence.hpp"
+#include "../../../tests/net/wire_sequence.hpp"
 #include "skincap/net/wire/crc32c.hpp"
 #include "skincap/net/wire/wire.hpp"
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // OBJ, PC2 and BVH writers (hand-written: no Debian C++ library for these formats).
 #include "skincap/core/anim/export.hpp"
 

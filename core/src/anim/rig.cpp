@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Rig and target skeleton files: OpenCV FileStorage YAML (the take format's YAML rules, through the
 // same open_yaml), every key checked, unknown keys refused so that a typo is not silently ignored.
 #include "skincap/core/anim/rig.hpp"
@@ -13,7 +14,6 @@
 namespace skincap::core {
 
 namespace {
-
 
 constexpr size_t kMaxJoints = 256;
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The rig's projection (the stereo calibration type itself is plain data).
 #include "skincap/core/base/calibration.hpp"
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // calib.yml: OpenCV FileStorage YAML in the names of OpenCV's stereo_calib sample (M1 D1 M2 D2 R
 // T), plus image_width and image_height; T in millimetres. Spec: docs/take-format.md.
 #include "skincap/core/io/calibration_file.hpp"
@@ -178,10 +179,7 @@ Status validate_calibration(const StereoCalibration& calib, const std::string& f
 }
 
 Result<StereoCalibration> parse_calibration_yaml(std::string_view text, const std::string& file) {
-    try {
-        cv::FileStorage storage;
-        if (Status s = open_yaml(text, file, storage); !s)
-            return s.error();
+    return parse_yaml(text, file, [&](cv::FileStorage& storage) -> Result<StereoCalibration> {
         StereoCalibration c;
         int* sides[] = {&c.image_size.width, &c.image_size.height};
         const char* side_keys[] = {"image_width", "image_height"};
@@ -222,11 +220,7 @@ Result<StereoCalibration> parse_calibration_yaml(std::string_view text, const st
         if (Status s = validate_calibration(c, file); !s)
             return s.error();
         return c;
-    } catch (const cv::Exception& e) {
-        return make_error(Errc::parse_error, file + ": " + cv_error_text(e));
-    } catch (const std::exception& e) {
-        return make_error(Errc::internal, file + ": " + e.what());
-    }
+    });
 }
 
 Result<std::string> format_calibration_yaml(const StereoCalibration& calib,

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Strict reader for the take's two CSV schemas, frames.csv and gt/NNNNNN.csv (docs/take-format.md).
 //
 // Hand-written on purpose: both schemas are fixed and tiny (a known header line, integer or decimal

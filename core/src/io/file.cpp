@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Everything that can throw here (std::filesystem, streams) comes back as an Error naming the file.
 #include "skincap/core/io/file.hpp"
 

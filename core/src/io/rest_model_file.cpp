@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "skincap/core/io/rest_model_file.hpp"
 
 #include <cstdint>

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The take folder: TakeWriter and TakeReader. The one spec is docs/take-format.md; change both
 // together.
 #include "skincap/core/io/take.hpp"
@@ -45,10 +46,7 @@ Error internal_error(const std::string& where, const std::exception& e) {
 namespace detail {
 
 Result<FabricInfo> parse_fabric_yaml(std::string_view text, const std::string& file) {
-    try {
-        cv::FileStorage storage;
-        if (Status s = open_yaml(text, file, storage); !s)
-            return s.error();
+    return parse_yaml(text, file, [&](cv::FileStorage& storage) -> Result<FabricInfo> {
         Result<cv::FileNode> node = yaml_key(storage, file, "square_mm");
         if (!node)
             return node.error();
@@ -60,11 +58,7 @@ Result<FabricInfo> parse_fabric_yaml(std::string_view text, const std::string& f
         FabricInfo fabric;
         fabric.square_mm = *v;
         return fabric;
-    } catch (const cv::Exception& e) {
-        return make_error(Errc::parse_error, file + ": " + cv_error_text(e));
-    } catch (const std::exception& e) {
-        return internal_error(file, e);
-    }
+    });
 }
 
 Result<std::string> format_fabric_yaml(const FabricInfo& fabric, const std::string& file) {
@@ -89,10 +83,7 @@ const char* image_format_name(ImageFormat format) {
 }
 
 Result<TakeYaml> parse_take_yaml(std::string_view text, const std::string& file) {
-    try {
-        cv::FileStorage storage;
-        if (Status s = open_yaml(text, file, storage); !s)
-            return s.error();
+    return parse_yaml(text, file, [&](cv::FileStorage& storage) -> Result<TakeYaml> {
         Result<cv::FileNode> node = yaml_key(storage, file, "skincap_take_version");
         if (!node)
             return node.error();
@@ -123,11 +114,7 @@ Result<TakeYaml> parse_take_yaml(std::string_view text, const std::string& file)
             }
         }
         return out;
-    } catch (const cv::Exception& e) {
-        return make_error(Errc::parse_error, file + ": " + cv_error_text(e));
-    } catch (const std::exception& e) {
-        return internal_error(file, e);
-    }
+    });
 }
 
 Result<std::string> format_take_yaml(ImageFormat format, const std::string& file) {

@@ -1,6 +1,8 @@
+// SPDX-License-Identifier: Apache-2.0
 // The take's two CSV schemas, frames.csv and gt/NNNNNN.csv (docs/take-format.md), on csv.hpp.
 #include <charconv>
 #include <cstdint>
+#include <initializer_list>
 #include <limits>
 
 #include "csv.hpp"
@@ -25,43 +27,61 @@ void append_double(std::string& out, double v) {
     out.append(buf, res.ptr);
 }
 
-}  // namespace
+// The leftmost bad field's error (a braced list is evaluated left to right).
+Status first_error(std::initializer_list<Status> fields) {
+    for (const Status& s : fields)
+        if (!s)
+            return s;
+    return {};
+}
 
-Result<std::vector<PairMeta>> parse_frames_csv(std::string_view text, const std::string& file) {
-    CsvReader csv(text, file, kFramesCsvHeader);
+// Every row of a CSV text with this header, each read into a T by row(csv, out); the first bad
+// row ends it with that row's error.
+template <class T, class Row>
+Result<std::vector<T>> read_rows(std::string_view text, const std::string& file,
+                                 std::string_view header, Row row) {
+    CsvReader csv(text, file, header);
     if (Status s = csv.read_header(); !s)
         return s.error();
-    std::vector<PairMeta> rows;
+    std::vector<T> rows;
     while (true) {
         Result<bool> more = csv.next_row();
         if (!more)
             return more.error();
         if (!*more)
             break;
-        PairMeta m;
-        const Status fields[] = {
-            assign(m.index, csv.unsigned_field(0)),
-            assign(m.trigger_seq, csv.unsigned_field(1)),
-            assign(m.trigger_ns, csv.signed_field(2)),
-            assign(m.left_ts_ns, csv.signed_field(3)),
-            assign(m.right_ts_ns, csv.signed_field(4)),
-            assign(m.left_seq, csv.unsigned_field(5)),
-            assign(m.right_seq, csv.unsigned_field(6)),
-            assign(m.exposure_us, csv.unsigned_field(7, std::numeric_limits<uint32_t>::max())),
-        };
-        for (const Status& s : fields) {
-            if (!s)
-                return s.error();  // the leftmost bad field
-        }
-        if (m.index != csv.row()) {
-            return csv.field_error(0, std::to_string(m.index) +
-                                          " does not match the row order (row k is frame k), "
-                                          "expected " +
-                                          std::to_string(csv.row()));
-        }
-        rows.push_back(m);
+        T r;
+        if (Status s = row(csv, r); !s)
+            return s.error();
+        rows.push_back(r);
     }
     return rows;
+}
+
+}  // namespace
+
+Result<std::vector<PairMeta>> parse_frames_csv(std::string_view text, const std::string& file) {
+    return read_rows<PairMeta>(text, file, kFramesCsvHeader, [](CsvReader& csv, PairMeta& m) {
+        if (Status s = first_error({
+                assign(m.index, csv.unsigned_field(0)),
+                assign(m.trigger_seq, csv.unsigned_field(1)),
+                assign(m.trigger_ns, csv.signed_field(2)),
+                assign(m.left_ts_ns, csv.signed_field(3)),
+                assign(m.right_ts_ns, csv.signed_field(4)),
+                assign(m.left_seq, csv.unsigned_field(5)),
+                assign(m.right_seq, csv.unsigned_field(6)),
+                assign(m.exposure_us, csv.unsigned_field(7, std::numeric_limits<uint32_t>::max())),
+            });
+            !s)
+            return s;
+        if (m.index != csv.row()) {
+            return Status(csv.field_error(0, std::to_string(m.index) +
+                                                 " does not match the row order (row k is frame "
+                                                 "k), expected " +
+                                                 std::to_string(csv.row())));
+        }
+        return Status();
+    });
 }
 
 std::string format_frames_csv_row(const PairMeta& m) {
@@ -80,35 +100,20 @@ std::string format_frames_csv_row(const PairMeta& m) {
 
 Result<std::vector<GroundTruthCorner>> parse_ground_truth_csv(std::string_view text,
                                                               const std::string& file) {
-    CsvReader csv(text, file, kGroundTruthCsvHeader);
-    if (Status s = csv.read_header(); !s)
-        return s.error();
     constexpr int64_t kIntMin = std::numeric_limits<int>::min();
     constexpr int64_t kIntMax = std::numeric_limits<int>::max();
-    std::vector<GroundTruthCorner> corners;
-    while (true) {
-        Result<bool> more = csv.next_row();
-        if (!more)
-            return more.error();
-        if (!*more)
-            break;
-        GroundTruthCorner c;
-        const Status fields[] = {
-            assign(c.u, csv.signed_field(0, kIntMin, kIntMax)),
-            assign(c.v, csv.signed_field(1, kIntMin, kIntMax)),
-            assign(c.pos_mm.x, csv.real_field(2)),
-            assign(c.pos_mm.y, csv.real_field(3)),
-            assign(c.pos_mm.z, csv.real_field(4)),
-            assign(c.vis_left, csv.flag_field(5)),
-            assign(c.vis_right, csv.flag_field(6)),
-        };
-        for (const Status& s : fields) {
-            if (!s)
-                return s.error();
-        }
-        corners.push_back(c);
-    }
-    return corners;
+    return read_rows<GroundTruthCorner>(text, file, kGroundTruthCsvHeader,
+                                        [](CsvReader& csv, GroundTruthCorner& c) {
+                                            return first_error({
+                                                assign(c.u, csv.signed_field(0, kIntMin, kIntMax)),
+                                                assign(c.v, csv.signed_field(1, kIntMin, kIntMax)),
+                                                assign(c.pos_mm.x, csv.real_field(2)),
+                                                assign(c.pos_mm.y, csv.real_field(3)),
+                                                assign(c.pos_mm.z, csv.real_field(4)),
+                                                assign(c.vis_left, csv.flag_field(5)),
+                                                assign(c.vis_right, csv.flag_field(6)),
+                                            });
+                                        });
 }
 
 std::string format_ground_truth_csv(const std::vector<GroundTruthCorner>& corners) {

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Internals of the take format (docs/take-format.md) shared by take.cpp, calibration_file.cpp and
 // the fuzz target: every parser of a take's text files works from memory, so the fuzzer reaches it
 // without touching the disk, and the file readers only add the reading.

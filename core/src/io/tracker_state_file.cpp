@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The tracker snapshot file (TrackerSnapshot): OpenCV FileStorage YAML, one matrix per field.
 #include "skincap/core/io/tracker_state_file.hpp"
 

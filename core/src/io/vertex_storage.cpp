@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "vertex_storage.hpp"
 
 #include "skincap/core/io/file.hpp"

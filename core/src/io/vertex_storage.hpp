@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // skincap's per-vertex OpenCV FileStorage files (rest model, tracker state): written whole and
 // atomically; read with every key checked, the grid and each array for shape and type, an error
 // naming the file and the key, so no half-read array is used.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // OpenCV's FileStorage throws: everything is caught here and comes back as an Error naming the
 // file.
 #include "skincap/core/io/yaml.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The simulated scene's rasteriser (scene.cpp's private parts): triangle scan conversion on a
 // 1/256 px grid, the analytically antialiased checker, and one camera's image of the scene at a
 // time. The ground truth's depth maps (scene.cpp) use the same scan conversion.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The simulated scene: an arm-like generalised cylinder wearing the checker suit (Dellas & Reveret
 // 2004, section 5.1: 2 cm squares at rest), seen by a verging stereo pair with lens distortion.
 //

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "suit_model.hpp"
 
 namespace skincap::core::scene_detail {

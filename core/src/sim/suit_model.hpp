@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The simulated world's suit model (scene.cpp's private parts): an arm-like generalised cylinder
 // wearing the checker suit, the occluder, the rig's cameras, and the poses of each scenario over
 // time. suit_model.cpp builds the meshes and backgrounds; raster.cpp draws them; scene.cpp is the

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // X-corner detection: ChESS ring response in int16 lanes, integer NMS, integer ring checks, and a
 // point-symmetry sub-pixel fit on exact int64 sums (see the header for the method and guarantees).
 #include "skincap/core/track/xcorner.hpp"

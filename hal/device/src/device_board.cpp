@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "skincap/hal/device/device_board.hpp"
 
 #include "skincap/hal/gpiod/gpiod_trigger.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // libgpiod v1 (Debian 12: 1.6) lines. Only this file includes gpiod.h.
 #include <gpiod.h>
 

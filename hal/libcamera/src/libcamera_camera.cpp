@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // libcamera backend. Threads: libcamera's (request completion), the application's (wait_frame,
 // Frame release, start/stop) and one watchdog per running camera. Locks: ctl_mu_ serialises
 // start/stop/restart (never held by the completion handler: Camera::stop() waits for it);

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // skincap-camcheck: what the box's camera backend sees. Lists libcamera's cameras, opens the one
 // selected (by model and index, or by id), configures it for the capture mode and, with
 // --frames N, captures N frames in free-run mode (no trigger needed) and prints their timing.

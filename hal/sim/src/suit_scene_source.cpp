@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Kept apart so that only code using the real scene links core's renderer.
 #include "skincap/hal/sim/scene_source.hpp"
 

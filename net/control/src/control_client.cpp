@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The control channel's client (control_client.hpp): blocking calls on a non-blocking socket,
 // every wait bounded by poll() against the call's deadline.
 #include "skincap/net/control/control_client.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The control channel's codec (control.hpp; spec docs/control-protocol.md).
 #include <fcntl.h>
 #include <sodium.h>

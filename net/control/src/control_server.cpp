@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The control channel's server (control_server.hpp): a non-blocking TCP listener and its
 // connections, all driven by poll(); one request is handled at a time per connection, and a
 // connection reads no further request while its reply is still being sent.

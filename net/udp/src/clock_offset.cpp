@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Sliding-window minimum of receive - transmit (clock_offset.hpp).
 #include "skincap/net/udp/clock_offset.hpp"
 

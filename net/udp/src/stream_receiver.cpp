@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Datagram to frame on the workstation (stream_receiver.hpp).
 #include "skincap/net/udp/stream_receiver.hpp"
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Parsing of "ADDR:PORT" (udp_endpoint.hpp).
 #include "skincap/net/udp/udp_endpoint.hpp"
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // UDP publisher (udp_publisher.hpp): non-blocking sends, failures counted, never thrown.
 #include "skincap/net/udp/udp_publisher.hpp"
 

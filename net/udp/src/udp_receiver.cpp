@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // UDP receiver (udp_receiver.hpp): bind or join, then poll() + non-blocking recv until drained.
 #include "skincap/net/udp/udp_receiver.hpp"
 

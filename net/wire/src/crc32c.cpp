@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "skincap/net/wire/crc32c.hpp"
 
 #include <array>

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Stream recording (docs/stream-recording.md): writer with one write() per record, reader that
 // resynchronises on the record magic and checks every record's CRC.
 #include "skincap/net/wire/stream_recording.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The wire format's fields and vertex bitstream (docs/wire-format.md), shared by both ends.
 #include <algorithm>
 #include <bit>

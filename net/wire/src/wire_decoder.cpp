@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Decoder: reassembly under loss, reordering, duplication and late datagrams
 // (docs/wire-format.md, "Receiver").
 #include <algorithm>

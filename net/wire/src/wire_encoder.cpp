@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Encoder: mesh frames to self-contained datagrams (docs/wire-format.md, "Fragments").
 #include <cmath>
 #include <map>

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Internals shared by the encoder and the decoder: byte order helpers, the bit stream, the
 // predictor and the vertex coding of docs/wire-format.md ("Vertex bitstream"). Not installed.
 #pragma once

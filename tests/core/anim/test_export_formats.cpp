@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The export formats (core/export.hpp) and a whole sequence's export (core/sequence.hpp): PC2's
 // byte layout read back, OBJ's lines, BVH reread with its own forward kinematics giving back the
 // joint positions, the ZXY Euler decomposition, and the sequence reader's refusals (a gap, a

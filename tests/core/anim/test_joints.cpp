@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Rig files and joints (core/rig.hpp, core/joints.hpp): the parser's refusals name the file and
 // key; joints resolve by grid coordinates and by pixel; the orientation frame follows a rigid
 // motion of the lattice exactly; the state is the worst of the corners used. Also the rig-writing

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Catmull-Clark of the quad cage (core/subdivision.hpp): a closed cube against the hand-computed
 // first step, a flat grid that must stay flat with its interior vertices in place, and the boundary
 // rules of an open surface.

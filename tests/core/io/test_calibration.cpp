@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // calib.yml (read_calibration, write_calibration) and project_points.
 #include "skincap/core/base/calibration.hpp"
 #include "skincap/core/io/calibration_file.hpp"

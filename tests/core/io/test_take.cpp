@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The take format (docs/take-format.md): TakeWriter, TakeReader and every refusal they make.
 #include "skincap/core/io/calibration_file.hpp"
 #include "skincap/core/io/take.hpp"

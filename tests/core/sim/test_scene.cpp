@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The simulated scene: ground truth agrees with the image to a tenth of a pixel, visibility follows
 // the occluder, the bulge stretches the suit, rendering is deterministic, bad configs are refused.
 //

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Hole filling (paper 6.4) on synthetic lattices with known motion, and on one tracked simulated
 // scenario measured the paper's way (visible vertices hidden, filled, compared with their
 // triangulated positions).

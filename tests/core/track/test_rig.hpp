@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The synthetic stereo rig of the core tests and benchmarks: 1456x1088, 150 mm baseline, distorted
 // lenses, the right camera toed in. Header-only, shared by tests/core and bench/.
 #pragma once

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Stereo calibration on OpenCV's sample chessboard pairs (13 pairs, 640x480, 9x6 inner corners).
 // Bounds were measured on the host: stereo RMS 0.215 px, per camera 0.195 / 0.207 px, per pair
 // 0.188..0.302 px, baseline 83.2 mm at 25 mm squares; OpenCV's stereo_calib sample gets 0.63 px.

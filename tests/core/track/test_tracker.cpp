@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Tracking and reconstruction on rendered scenes, scored against the simulator's ground truth.
 #include "skincap/core/track/tracker.hpp"
 

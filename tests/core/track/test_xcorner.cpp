@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // X-corner detector, quick tests (also run under qemu-aarch64): the response is the ChESS formula,
 // input checks, local refinement from perturbed predictions, no detection on clutter, the sparse
 // response against the dense one, and a golden digest that must be the same bytes on x86-64 and

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // X-corner detector, accuracy suites (labelled heavy: they render many supersampled boards and
 // run OpenCV's board finder and camera calibration, minutes under qemu): recall, false positives
 // and sub-pixel error on synthetic boards with known corners; orientation and polarity; OpenCV's

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Test support for the X-corner detector: seeded synthetic boards with known corners
 // (supersampled, warped by a homography, blurred, noisy), clutter without any corner, scoring.
 #pragma once

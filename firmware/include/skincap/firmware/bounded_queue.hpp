@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // A bounded queue between two of skincapd's threads that never blocks its producer: when full,
 // push() drops the oldest item (counted by the caller), so a slow stage costs old frames, never
 // the capture of new ones.

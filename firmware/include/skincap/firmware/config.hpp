@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // skincapd's configuration: one YAML file (yaml-cpp), every key documented in
 // firmware/skincapd.yml (the shipped default, also the reference). Unknown keys and bad values are
 // rejected with the file and the key's full name ("stream.destination"); nothing is guessed.

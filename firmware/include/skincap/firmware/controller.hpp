@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The box's operator: turns control-channel requests (docs/control-protocol.md) and presses of the
 // panel's button into Pipeline operations, lists and serves recorded takes, and shows the state
 // on the status LED. The control server's thread, the button's thread and the daemon's main loop

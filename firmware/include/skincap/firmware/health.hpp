@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The daemon's health: one value copied out of the pipeline (Pipeline::health), grouped by the
 // stage that counts it. One field table (health_fields) defines every field's summary key, its
 // text in the health line (the journal, STATUS=) and whether the control channel's status shows

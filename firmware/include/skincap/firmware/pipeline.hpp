@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // skincapd's pipeline: trigger -> cameras -> pairing (capture thread) -> core (its own thread:
 // rest model, tracking, publishing over UDP) -> recorder (its own thread, optional). Stages are
 // joined by BoundedQueues that drop their oldest item when full, so a slow stage never stalls

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Take names: what the pipeline accepts as a take's folder below record_dir (the control channel
 // and the panel check with the same rule), and the UTC stamp that names takes started without one.
 #pragma once

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Board: what one box is made of, as the daemon sees it: the two cameras, the trigger, the clock
 // they stamp with, the rig's calibration and the suit's fabric, and the pulse train the trigger
 // drives. A backend builds one (hal/sim's SimBoard, hal/device's DeviceBoard) and hands it over;

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Time source of the box: monotonic nanoseconds. Every hal timestamp (sensor, trigger edge) is on
 // the clock its backend was given, so sim backends on a SimClock run in virtual time.
 #pragma once

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // A captured frame: a view on one of the camera's buffers, handed back to the camera when the
 // Frame is released or destroyed (rpicam-apps' CompletedRequest). Move-only: one owner per buffer.
 #pragma once

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // GPIO lines as small interfaces, so one pulse scheduler, one edge monitor and the panel drive
 // either a real line (the box: hal/gpiod's open_output_line / open_input_line) or a sim line
 // (tests, the jitter benchmark: hal/sim's RecordingLine, ScriptedInputLine).

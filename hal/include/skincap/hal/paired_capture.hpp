@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The capture loop's core, shared by the box, `skincap sim` and the benchmark: takes trigger
 // edges and both cameras' frames as they come and pairs them (core::FramePairer). Backend-neutral:
 // with sim backends it is the code that ships.

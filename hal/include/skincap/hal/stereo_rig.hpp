@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Two cameras as a pair: the rig owns them and configures, starts and stops both together.
 #pragma once
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The trigger line shared by both cameras. A master drives a pulse train (rate, width = exposure);
 // a slave/monitor reports timestamped rising edges of the line, which the frame pairer matches
 // frames against. Each ability is optional: a backend without it answers Errc::not_supported

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Files that animation software loads (docs/rig-format.md, "Export formats"): the control cage as
 // Wavefront OBJ, its animation as a PC2 point cache, the joints as BVH. All written by hand: Debian
 // 12 packages no C++ library for any of the three, and each is small and fixed. Every writer is

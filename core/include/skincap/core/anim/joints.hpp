@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Skeleton joints from the tracked surface (paper section 6.6): a rig's joints resolved to lattice
 // corners of the rest pose, and per frame each joint's position and orientation frame from its
 // lattice neighbours, with the state of the worst corner used.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Rig files (docs/rig-format.md): which lattice corners are the skeleton's joints (paper section
 // 6.6) and their parent hierarchy; and target skeletons, the joint positions of an animated model
 // that a capture is registered and scaled to (section 7.2). Both OpenCV FileStorage YAML.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // A reconstructed sequence (the PLY folder of `skincap reconstruct` or `skincap recv`) read whole
 // and exported for animation software (`skincap export`, docs/rig-format.md): the cage as OBJ + PC2
 // with a per-frame state file, its Catmull-Clark preview, and the rig's joints as BVH, optionally

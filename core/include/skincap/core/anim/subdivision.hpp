@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Catmull-Clark subdivision of the quad cage (paper section 7.2: the reconstruction is the control
 // polygon of a subdivision surface). Open surfaces use the usual boundary rules: boundary edges
 // split at their midpoint, boundary vertices (1/8, 6/8, 1/8) along the boundary, corners (one face)

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The stereo rig's calibration, in the names OpenCV's stereo_calib sample writes (calib.yml of a
 // take). Left camera frame is the world frame; all lengths in millimetres.
 #pragma once

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // One suit corner's true state in a simulated frame: the gt/NNNNNN.csv record of a take.
 #pragma once
 

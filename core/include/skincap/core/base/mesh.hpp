@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The mesh model: what the core produces per stereo frame and what the box streams. The topology
 // (grid coordinates and quad faces) is fixed by the rest pose; each frame carries positions and
 // states only.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Errors as values for core, hal and net: a failing call returns an Error that names what failed
 // (file, field, packet), never throws. Exceptions are for start-up code in firmware/ and tools/.
 #pragma once

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Pairs left and right camera frames by trigger edge. Pure logic: no threads, no clocks; the caller
 // feeds trigger edges and frames in whatever order they arrive and takes pairs out.
 //

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // calib.yml, the stereo calibration's file (OpenCV FileStorage YAML in the names of OpenCV's
 // stereo_calib sample). Spec: docs/take-format.md.
 #pragma once

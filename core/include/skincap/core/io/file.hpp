@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Whole files with errors as values, and the one atomic writer every file writer of skincap uses
 // (take, calibration, rest model, tracker state, PLY, exports, summaries).
 #pragma once

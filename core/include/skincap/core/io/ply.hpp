@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Mesh frames as PLY files (binary little-endian): the output of `skincap reconstruct` and
 // `skincap recv`, and the input of `skincap export` and `skincap stream`.
 //   vertex: float x, y, z [mm, left-camera frame]; int u, v (grid coordinates); uchar state (0..3)

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // rest_model.yml: the rest model (track/rest_model.hpp) in OpenCV FileStorage YAML, so that a
 // restarted appliance resumes without a new rest pose. Errors name the file and the key.
 #pragma once

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The take: a folder of synchronised stereo frames with their calibration, written by the simulator
 // and by the box, read by every offline tool. The one spec is docs/take-format.md; change both
 // together.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // tracker_state.yml: a tracker's snapshot (track/tracker.hpp's TrackerSnapshot), so that a
 // restarted appliance goes on tracking where the last run stopped.
 #pragma once

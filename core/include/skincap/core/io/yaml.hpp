@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // YAML through OpenCV's FileStorage with errors as values: every parser of skincap's YAML files
 // (take, calibration, rig, export) opens and reads keys through these, so an error names the file,
 // the key and the line, and nothing throws.
@@ -5,8 +6,10 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <exception>
 #include <string>
 #include <string_view>
+#include <utility>
 
 #include <opencv2/core.hpp>
 
@@ -34,6 +37,23 @@ Result<cv::FileNode> yaml_key(const cv::FileStorage& fs, const std::string& file
 Result<int64_t> yaml_int(const cv::FileNode& node, const std::string& file, const std::string& key,
                          int64_t min, int64_t max);
 Result<double> yaml_real(const cv::FileNode& node, const std::string& file, const std::string& key);
+// Opens text as YAML and returns parse(storage), a Result: OpenCV's exceptions come back as a
+// parse_error naming the file (and the line), any other exception as an internal error.
+template <class Parse>
+auto parse_yaml(std::string_view text, const std::string& file, Parse&& parse)
+    -> decltype(parse(std::declval<cv::FileStorage&>())) {
+    try {
+        cv::FileStorage storage;
+        if (Status s = open_yaml(text, file, storage); !s)
+            return s.error();
+        return parse(storage);
+    } catch (const cv::Exception& e) {
+        return make_error(Errc::parse_error, file + ": " + cv_error_text(e));
+    } catch (const std::exception& e) {
+        return make_error(Errc::internal, file + ": " + e.what());
+    }
+}
+
 // "<file>: key '<key>' <what>", code parse_error.
 Error key_error(const std::string& file, const std::string& key, const std::string& what);
 

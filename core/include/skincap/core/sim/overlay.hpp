@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Pictures for people: a view's image with the tracked corners coloured by state and the lattice
 // edges, as in the paper's figures 1, 2, 5 and 6.
 #pragma once

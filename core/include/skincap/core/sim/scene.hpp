@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The simulated scene: an arm-like generalised cylinder wearing the checker suit, seen by a
 // calibrated stereo rig, with known ground truth. Pure and deterministic: the same config, time and
 // frame index render the same image, whatever the order of calls.

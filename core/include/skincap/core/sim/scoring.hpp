@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Scores a reconstruction against the simulator's ground truth. The model's grid coordinates are
 // mapped onto the ground truth's once, at frame 0, by nearest neighbour; one rigid relabelling of
 // the grid (rotation or reflection plus offset) is voted from that mapping and kept for the whole

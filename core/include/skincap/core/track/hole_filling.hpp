@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Filling holes (paper 6.4): vertices hidden in both views get a position interpolated from the
 // lattice around them, and become state 2 (VertexState::interpolated). Three methods:
 //   si   simple interpolation along the grid lines: a relaxation over the hole, the known vertices

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Lattice building (paper section 6.1): links a view's checker corners into the fabric's
 // 4-neighbour grid and gives each corner integer grid coordinates (u,v). The fabric may be partial,
 // curved, stretched and holed; corners that do not fit the grid (off the fabric, clutter) are left

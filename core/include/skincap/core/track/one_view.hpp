@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // One-view occluded points by triangle pose estimation (paper section 6.3). A corner that fails the
 // validity criterion but is still seen in one view lies on that view's ray Q(lambda) = C + lambda
 // d. Its depth lambda (jointly with the other one-view corners it shares edges with) minimises

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The rest model (paper sections 5.1, 5.2, 6.1): frame 0's lattice registered between the two
 // views, triangulated, with the fabric's edge statistics. Every later frame is tracked against it
 // (its file, so that a restarted appliance resumes without a new rest pose:

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Stereo calibration of the rig from chessboard image pairs (`skincap calibrate`): OpenCV's
 // chessboard detector and calibration, each camera first, then the stereo extrinsics. Pure: images
 // in, calibration and report out; no threads, no clocks, errors as values.

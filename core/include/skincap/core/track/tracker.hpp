@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Per-frame tracking and reconstruction (paper sections 5.2, 6, 6.2): every lattice corner is
 // predicted from its previous 3D motion, found again on its X-corner in both views (so tracking
 // never drifts), triangulated, and checked by the validity criterion. Corners that fail are

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // N-view triangulation by DLT (paper section 6): the 3D point that best fits the projection rays of
 // its image points in N calibrated views, solved by SVD. Written for N views; the box has two.
 #pragma once

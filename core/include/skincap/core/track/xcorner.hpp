@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // X-corner (checker saddle point) detection and sub-pixel refinement, in integer arithmetic.
 //
 // 1. Response: the ChESS ring response of Bennett & Lasenby, "ChESS - Quick and robust detection

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The one place the daemon's devices are chosen: the configuration's backend becomes a hal::Board
 // (hal/sim's SimBoard, or hal/device's DeviceBoard on a build with both device backends).
 #pragma once

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The panel on the box's real GPIO lines: hal/panel's Button and StatusLed on lines opened with
 // hal/gpiod (libgpiod). A build without it (SKINCAP_WITH_GPIOD=OFF) has no real lines: both
 // answer not_supported, saying so, and the daemon runs the panel only on sim lines.

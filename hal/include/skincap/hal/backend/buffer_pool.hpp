@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // For backends that own their frame memory (sim, replay): a fixed set of image buffers allocated
 // once, handed out per frame and returned by Frame::release(). No allocation per frame.
 #pragma once

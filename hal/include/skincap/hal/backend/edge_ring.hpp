@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // For trigger backends (sim, line): the edges a backend has seen and wait_edge() has not yet
 // returned. A fixed ring (no allocation per edge), the newest refused when full (counted by the
 // backend as lost). Not thread-safe: the backend holds its mutex around it.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // For backends: completed frames on their way to Camera::wait_frame(). push() runs on the
 // completion thread and never waits; pop() blocks with a timeout on the application's thread.
 #pragma once

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // For trigger backends on GPIO lines: the trigger that drives an OutputLine and/or timestamps an
 // InputLine, on real lines (hal/gpiod's GpiodTrigger opens them) or on sim lines (hal/sim's
 // RecordingLine, ScriptedInputLine) alike, so the sim exercises the driver the box runs. As master

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // For backends on real time: CLOCK_MONOTONIC, the clock the kernel stamps gpio line events with
 // and the one SystemClock reads.
 #pragma once

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // For trigger backends on a line (GpiodTrigger, on a real or a sim line): the trigger master's
 // pulse train. A thread (SCHED_FIFO when permitted) sleeps to absolute CLOCK_MONOTONIC deadlines
 // (clock_nanosleep TIMER_ABSTIME, so errors never accumulate) and drives an OutputLine: the active

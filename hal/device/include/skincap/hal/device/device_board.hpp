@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The box's own devices as a Board: two IMX296 cameras through libcamera (hal/libcamera) in
 // external trigger mode, and the trigger line through libgpiod (hal/gpiod): a master drives the
 // pulse train, a slave timestamps another box's. Built only with both device libraries

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The libgpiod transport: hal's line interfaces (skincap/hal/line.hpp) on libgpiod v1 lines.
 #pragma once
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The box's trigger on libgpiod 1.6 lines: hal's LineTrigger (backend/line_trigger.hpp: the pulse
 // train master and/or edge-timestamping slave) on the lines it opens. As master it drives the
 // cameras' XTR line with a pulse train at the frame rate whose active (low) width gives the

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The box's cameras through libcamera (Debian 12: 0.0.3): two IMX296 chosen by id or by model,
 // both in the same mode (8-bit mono: the Y plane of the ISP's output, or R8 where the pipeline
 // offers it), fixed exposure and gain with auto-exposure off. Frames are views on the completed

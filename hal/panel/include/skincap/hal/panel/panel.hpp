@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The box's on-board panel: one push button on a GPIO input (short press: capture the rest pose;
 // long press: start / stop a take) and one status LED on a GPIO output, whose blink pattern tells
 // the technician across the room what the box is doing. Pure logic (PressClassifier, led_level)

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Replay backend: plays a recorded take (core::TakeReader) through the Camera and Trigger
 // interfaces, so the code that runs on live frames runs on recordings unchanged.
 //

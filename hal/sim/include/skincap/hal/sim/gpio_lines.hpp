@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Sim GPIO lines: hal's line interfaces (skincap/hal/line.hpp) without a device, for tests, the
 // jitter benchmark and the daemon's panel in simulation. (SimLine, sim_line.hpp, is another
 // thing: the sim trigger's wire to the sim cameras.)

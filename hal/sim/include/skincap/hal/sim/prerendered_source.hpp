@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // A SceneSource that renders a scene's frames ahead of time and then serves copies of them, for
 // the live (wall-clock) simulated box: a full-size pair takes longer to render than a 60 Hz frame
 // period here, a copy does not. Frame k of the trigger shows prerendered frame pingpong(k): 0, 1,

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // What a sim camera sees. Tests use a cheap fake; the simulator adapts core::SuitScene.
 #pragma once
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The simulated box as a Board: the suit scene (core::SuitScene), its frames prerendered
 // (PrerenderedSource, with their ground truth), seen by a live SimRig on the wall clock, and every
 // mesh the core makes scored against the truth of the frame its pulse showed (core::Scorer).

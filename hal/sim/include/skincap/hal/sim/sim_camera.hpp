@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // A sim camera in external-trigger mode: it exposes only when its SimLine pulses, rendering its
 // view of the SceneSource at mid-exposure into a buffer from its own pool (allocated at
 // configure(), recycled when Frames are released; none free = frame dropped and counted).

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Virtual time for deterministic tests and as-fast-as-possible simulation: sleeping jumps the
 // clock forward instead of waiting, so a run does not depend on the machine's speed.
 #pragma once

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The simulated trigger GPIO line: the sim trigger drives it, sim cameras listen to it. Listeners
 // run on the driving thread, in subscription order, before fire() returns.
 #pragma once

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The whole simulated rig: one SimLine, a SimTrigger driving it and two SimCameras (views 0 and 1)
 // listening to it, owned as a StereoRig. Everything above it (pairing, writing) is the code the box
 // runs with real backends.

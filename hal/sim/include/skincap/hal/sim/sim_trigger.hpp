@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The sim trigger master: a pulse train on a SimLine at rate_hz, with seeded jitter and injectable
 // missed pulses and lost edges. It also monitors its own line (wait_edge), like the box's gpiod
 // input wired to the trigger output.

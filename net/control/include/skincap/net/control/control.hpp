@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The control channel's codec (workstation -> box, over TCP): frames, HMAC-SHA-256 over the
 // connection's challenge, the sequence rule, the key file. The one spec is
 // docs/control-protocol.md; the transport is control_server.hpp / control_client.hpp.

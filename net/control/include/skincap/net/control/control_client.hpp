@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The workstation's end of the control channel (docs/control-protocol.md): connects, reads the
 // box's hello (its challenge), then sends MAC'd requests with seq 1, 2, ... and checks that each
 // reply is authentic (same key, same challenge) and answers that very request (same seq).

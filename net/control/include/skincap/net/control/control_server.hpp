@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The box's end of the control channel (docs/control-protocol.md): a TCP listener that greets
 // each connection with a fresh challenge, authenticates every request (HMAC-SHA-256 over the
 // challenge, seq = previous + 1), hands it to the owner's Handler and sends back the MAC'd reply.

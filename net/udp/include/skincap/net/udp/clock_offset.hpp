@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Box-to-workstation clock offset, so that latency figures mean something although the box stamps
 // on its own clock (CLOCK_MONOTONIC of the box) and the workstation on another.
 //

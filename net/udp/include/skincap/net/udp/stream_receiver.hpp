@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Everything the workstation does with a datagram once it has it, whatever its source (a socket,
 // or a stream recording replayed): record it raw, reassemble it (net::Decoder), feed the clock
 // offset estimator, and hand out frames with their latency. Pure (no sockets, no clocks): the

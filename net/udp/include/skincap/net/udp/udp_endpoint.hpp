@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // "ADDR:PORT" as given on a command line or in a config, to an Asio UDP endpoint. IPv4
 // ("127.0.0.1:5005", "239.1.2.3:5005") and bracketed IPv6 ("[::1]:5005"); names are not resolved
 // (a box on set has no DNS to rely on).

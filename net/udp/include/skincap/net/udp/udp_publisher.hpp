@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The box's side of the stream: mesh frames and announces out over UDP, unicast or multicast.
 //
 // It never stalls the pipeline: the socket is non-blocking and each send is one sendto() from the

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The workstation's side of the stream: a UDP socket bound to a unicast address, or joined to an
 // IPv4 multicast group on a chosen interface, that hands each datagram with its receive time to the
 // caller (who feeds a StreamReceiver, stream_receiver.hpp).

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // CRC-32C (Castagnoli, reflected polynomial 0x82F63B78, initial value and final XOR 0xFFFFFFFF):
 // the checksum of every skincap datagram. Check value: crc32c("123456789") = 0xE3069283.
 #pragma once

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Stream recording: the raw datagrams of a stream, as they arrived, in an appendable file (spec:
 // docs/stream-recording.md). Written by `skincap recv`, read back by `skincap recv --replay`.
 // Each record goes to the file in one write(), so a recorder killed with SIGKILL loses at most the

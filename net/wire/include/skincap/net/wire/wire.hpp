@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The skincap wire format (docs/wire-format.md, the one spec): mesh frames cut into self-contained
 // UDP datagrams, announce/keep-alive packets, and the receiver's reassembly under loss. Pure codec:
 // no sockets, no clocks (callers pass the times), errors as values.
