@@ -114,6 +114,14 @@ int run(int argc, char** argv) {
         if (!stream.empty())
             cfg->stream.destination = o->stream.destination;
     }
+    // The sim's scenarios are the sim board's to know (firmware/board/): a bad one is a bad
+    // configuration all the same.
+    if (cfg->backend == firmware::Backend::sim) {
+        if (auto sc = firmware::sim_board_config(*cfg); !sc) {
+            spdlog::error("{}", sc.error().message);
+            return 2;
+        }
+    }
     if (frames > 0)
         cfg->max_frames = frames;
     if (!state_dir.empty())

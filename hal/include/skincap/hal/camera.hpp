@@ -1,8 +1,9 @@
 // SPDX-License-Identifier: Apache-2.0
 // A camera (one sensor): configure a mode, start, wait for frames, stop. Backends: sim/ (renders a
-// scene on a simulated trigger), replay/ (plays a take), later libcamera/. Backends complete frames
-// on their own thread (libcamera's) or on the trigger's; wait_frame() is the only way frames reach
-// the application, so the code above this interface is the same for every backend.
+// scene on a simulated trigger), replay/ (plays a take), libcamera/ (the box's IMX296 pair).
+// Backends complete frames on their own thread (libcamera's) or on the trigger's; wait_frame() is
+// the only way frames reach the application, so the code above this interface is the same for every
+// backend.
 #pragma once
 
 #include <cstdint>
