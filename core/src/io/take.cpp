@@ -696,6 +696,15 @@ struct TakeReader::Impl {
     ImageFormat format = ImageFormat::png;
     bool has_metadata = false;
     bool has_ground_truth = false;
+
+    Status check_index(size_t index) const {
+        if (index < meta.size())
+            return {};
+        return make_error(Errc::invalid_argument, dir.string() + ": frame " +
+                                                      std::to_string(index) +
+                                                      " out of range (the take has " +
+                                                      std::to_string(meta.size()) + " frames)");
+    }
 };
 
 TakeReader::TakeReader(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -819,12 +828,8 @@ Result<std::unique_ptr<TakeReader>> TakeReader::open(const fs::path& dir) {
 Result<TakeFrame> TakeReader::read_frame(size_t index) const {
     const Impl& d = *impl_;
     try {
-        if (index >= d.meta.size()) {
-            return make_error(Errc::invalid_argument,
-                              d.dir.string() + ": frame " + std::to_string(index) +
-                                  " out of range (the take has " + std::to_string(d.meta.size()) +
-                                  " frames)");
-        }
+        if (Status s = d.check_index(index); !s)
+            return s.error();
         TakeFrame frame;
         frame.meta = d.meta[index];
         const std::string name = frame_file_name(index, ext_of(d.format));
@@ -845,12 +850,8 @@ Result<TakeFrame> TakeReader::read_frame(size_t index) const {
 Result<std::vector<GroundTruthCorner>> TakeReader::read_ground_truth(size_t index) const {
     const Impl& d = *impl_;
     try {
-        if (index >= d.meta.size()) {
-            return make_error(Errc::invalid_argument,
-                              d.dir.string() + ": frame " + std::to_string(index) +
-                                  " out of range (the take has " + std::to_string(d.meta.size()) +
-                                  " frames)");
-        }
+        if (Status s = d.check_index(index); !s)
+            return s.error();
         const fs::path file = d.dir / "gt" / frame_file_name(index, kCsv);
         Result<std::string> text = read_file(file, detail::kMaxCsvBytes);
         if (!text)
