@@ -34,7 +34,6 @@ TEST(Result, VoidStatus) {
 // Reading the value of an error (or the error of a value) is a bug: asserted in every build, with
 // the reason on stderr, never thrown (core, hal and net do not throw).
 TEST(ResultDeathTest, ValueOfAnErrorAborts) {
-    GTEST_FLAG_SET(death_test_style, "threadsafe");
     const auto bad = parse_positive(-1);
     EXPECT_DEATH((void)bad.value(), "Result::value\\(\\) of an error");
     EXPECT_DEATH((void)*parse_positive(0), "Result::value\\(\\) of an error");
