@@ -52,6 +52,6 @@ for p in "${presets[@]}"; do
   fi
 done
 stamp "done"
-command -v ccache >/dev/null && ccache --show-stats 2>/dev/null | grep -E 'hit|miss' | head -n 3 || true
+command -v ccache >/dev/null && ccache --show-stats 2>/dev/null | grep -iE 'hits|misses' | head -n 3 || true
 echo "all presets (${presets[*]}): $passed passed, $failed failed"
 exit "$status"
