@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdlib>
 #include <string>
 #include <unordered_map>
@@ -24,6 +25,52 @@ const cv::Point2i kStep[4] = {{1, 0}, {0, 1}, {-1, 0}, {0, -1}};  // MeshTopolog
 int64_t uv_key(cv::Point2i p) {
     return (int64_t(p.x) << 32) ^ uint32_t(p.y);
 }
+
+// A set of uv keys for one frame, reused between frames: open addressing in a power-of-two table,
+// cleared through the slots it used, so it allocates only while it grows and looks a key up in
+// constant time (a lattice's border, which the extension walks, has thousands of corners on a
+// full suit).
+class UvKeySet {
+  public:
+    void clear() {
+        for (size_t s : used_)
+            slots_[s] = kEmpty;
+        used_.clear();
+    }
+    // False if key was already in the set.
+    bool insert(int64_t key) {
+        if (slots_.size() < 2 * (used_.size() + 1))
+            grow();
+        const size_t mask = slots_.size() - 1;
+        for (size_t h = slot_of(key) & mask;; h = (h + 1) & mask) {
+            if (slots_[h] == key)
+                return false;
+            if (slots_[h] == kEmpty) {
+                slots_[h] = key;
+                used_.push_back(h);
+                return true;
+            }
+        }
+    }
+
+  private:
+    static constexpr int64_t kEmpty = INT64_MIN;  // no grid coordinate maps to it (|u| < 2^31)
+    static size_t slot_of(int64_t key) {
+        return size_t((uint64_t(key) * 0x9E3779B97F4A7C15ull) >> 32);
+    }
+    void grow() {
+        std::vector<int64_t> keys;
+        keys.reserve(used_.size());
+        for (size_t s : used_)
+            keys.push_back(slots_[s]);
+        slots_.assign(std::max<size_t>(64, slots_.size() * 2), kEmpty);
+        used_.clear();
+        for (int64_t k : keys)
+            insert(k);
+    }
+    std::vector<int64_t> slots_;
+    std::vector<size_t> used_;
+};
 
 double dist(const cv::Point3d& a, const cv::Point3d& b) {
     return cv::norm(a - b);
@@ -182,7 +229,7 @@ struct Tracker::Impl {
         float step_px;      // length of the continued line's step in the left view [px]
     };
     std::vector<ExtendProposal> ext_props;
-    std::vector<int64_t> ext_proposed;                  // uv keys proposed this frame
+    UvKeySet ext_proposed;                              // uv keys proposed this frame
     std::array<std::vector<cv::Point2f>, 2> ext_where;  // per view, per proposal: predicted [px]
     std::vector<float> ext_steps;                       // the proposals' step_px, for their median
     std::vector<XCornerFix> ext_left_fix;               // per proposal: left view search
@@ -1006,10 +1053,8 @@ void Tracker::Impl::extend(const cv::Mat* img[2]) {
             if (T.neighbours[i][size_t(k)] >= 0)
                 continue;
             const cv::Point2i uv = T.grid_uv[i] + kStep[k];
-            if (known.count(uv_key(uv)) || std::find(ext_proposed.begin(), ext_proposed.end(),
-                                                     uv_key(uv)) != ext_proposed.end())
+            if (known.count(uv_key(uv)) || !ext_proposed.insert(uv_key(uv)))
                 continue;
-            ext_proposed.push_back(uv_key(uv));
             if (auto w = ext_wait.find(uv_key(uv)); w != ext_wait.end() && w->second.next > frames)
                 continue;
             const int32_t back = T.neighbours[i][size_t((k + 2) % 4)];
