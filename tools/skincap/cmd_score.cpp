@@ -55,7 +55,7 @@ int run(const Args& a) {
     progress.finish();
     if (i == 0)
         throw std::runtime_error(a.recon + ": no frame_000000.ply");
-    const core::ScoreSummary& s = scorer.summary();
+    const core::ScoreSummary s = scorer.summary();
     std::printf("scored %llu frames of %s\n", (unsigned long long)s.frames, a.recon.c_str());
     std::printf("%-14s %12s %10s %10s %10s\n", "state", "vertex-frames", "RMSE mm", "mean mm",
                 "max mm");
@@ -79,6 +79,21 @@ int run(const Args& a) {
     std::printf("identity errors: %llu vertex-frames, %llu vertices; unmapped vertices: %llu\n",
                 (unsigned long long)s.identity_errors, (unsigned long long)s.identity_vertices,
                 (unsigned long long)s.unmapped_vertices);
+    // Coverage by viewing angle (the larger of the two views) over every corner the geometry
+    // shows in both views, known to the model or not; reported = state 0 or 1.
+    static const char* const kBinNames[core::ScoreSummary::kAngleBins] = {"<=45", "45-60", "60-70",
+                                                                          "70-75", "<=60"};
+    for (int b = 0; b < core::ScoreSummary::kAngleBins; ++b) {
+        const core::AngleBin& bin = s.by_angle[size_t(b)];
+        std::printf(
+            "angle %s: visible %llu reported %.4f worst %.4f rmse_mm %.4f state0 %.4f "
+            "worst_frame %llu\n",
+            kBinNames[b], (unsigned long long)bin.visible, bin.mean_share(), bin.worst,
+            bin.rmse_mm(), bin.state0_share(), (unsigned long long)bin.worst_frame);
+    }
+    std::printf("join delay: corners %llu mean %.3f max %llu never %llu\n",
+                (unsigned long long)s.join_corners, s.join_delay_mean(),
+                (unsigned long long)s.join_delay_max, (unsigned long long)s.join_never);
     int rc = 0;
     if (a.max_rmse_mm >= 0 && s.state[0].rmse_mm > a.max_rmse_mm) {
         std::fprintf(stderr, "skincap score: state-0 RMSE %.4f mm above --max-rmse %.4f\n",

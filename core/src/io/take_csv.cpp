@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: Apache-2.0
 // The take's two CSV schemas, frames.csv and gt/NNNNNN.csv (docs/take-format.md), on csv.hpp.
 #include <charconv>
+#include <cmath>
 #include <cstdint>
 #include <initializer_list>
 #include <limits>
@@ -102,18 +103,59 @@ Result<std::vector<GroundTruthCorner>> parse_ground_truth_csv(std::string_view t
                                                               const std::string& file) {
     constexpr int64_t kIntMin = std::numeric_limits<int>::min();
     constexpr int64_t kIntMax = std::numeric_limits<int>::max();
-    return read_rows<GroundTruthCorner>(text, file, kGroundTruthCsvHeader,
-                                        [](CsvReader& csv, GroundTruthCorner& c) {
-                                            return first_error({
-                                                assign(c.u, csv.signed_field(0, kIntMin, kIntMax)),
-                                                assign(c.v, csv.signed_field(1, kIntMin, kIntMax)),
-                                                assign(c.pos_mm.x, csv.real_field(2)),
-                                                assign(c.pos_mm.y, csv.real_field(3)),
-                                                assign(c.pos_mm.z, csv.real_field(4)),
-                                                assign(c.vis_left, csv.flag_field(5)),
-                                                assign(c.vis_right, csv.flag_field(6)),
+    auto common = [](CsvReader& csv, GroundTruthCorner& c) {
+        return first_error({
+            assign(c.u, csv.signed_field(0, kIntMin, kIntMax)),
+            assign(c.v, csv.signed_field(1, kIntMin, kIntMax)),
+            assign(c.pos_mm.x, csv.real_field(2)),
+            assign(c.pos_mm.y, csv.real_field(3)),
+            assign(c.pos_mm.z, csv.real_field(4)),
+            assign(c.vis_left, csv.flag_field(5)),
+            assign(c.vis_right, csv.flag_field(6)),
+        });
+    };
+    // Takes written before the viewing angles (seven columns): seen as the detector-visibility.
+    std::string_view first_line = text.substr(0, text.find('\n'));
+    if (!first_line.empty() && first_line.back() == '\r')
+        first_line.remove_suffix(1);
+    if (first_line == kGroundTruthCsvHeaderV1) {
+        return read_rows<GroundTruthCorner>(text, file, kGroundTruthCsvHeaderV1,
+                                            [&](CsvReader& csv, GroundTruthCorner& c) {
+                                                Status s = common(csv, c);
+                                                c.seen[0] = c.vis_left;
+                                                c.seen[1] = c.vis_right;
+                                                return s;
                                             });
-                                        });
+    }
+    auto rows = read_rows<GroundTruthCorner>(
+        text, file, kGroundTruthCsvHeader, [&](CsvReader& csv, GroundTruthCorner& c) {
+            Status s = common(csv, c);
+            if (!s)
+                return s;
+            for (int v = 0; v < 2; ++v) {
+                auto a = csv.real_field(size_t(7 + v));
+                if (!a)
+                    return Status(a.error());
+                if (!(*a >= 0.0 && *a <= 180.0))
+                    return Status(
+                        csv.field_error(size_t(7 + v), "viewing angle must be in [0, 180] deg"));
+                c.angle_deg[v] = *a;
+            }
+            return first_error(
+                {assign(c.seen[0], csv.flag_field(9)), assign(c.seen[1], csv.flag_field(10))});
+        });
+    if (!rows) {
+        // Name both headers a reader takes.
+        const std::string want = "header must be '" + std::string(kGroundTruthCsvHeader) + "'";
+        Error e = rows.error();
+        if (const size_t at = e.message.find(want); at != std::string::npos) {
+            e.message.insert(at + want.size(),
+                             " (or, in a take written before the viewing angles, '" +
+                                 std::string(kGroundTruthCsvHeaderV1) + "')");
+            return e;
+        }
+    }
+    return rows;
 }
 
 std::string format_ground_truth_csv(const std::vector<GroundTruthCorner>& corners) {
@@ -129,7 +171,15 @@ std::string format_ground_truth_csv(const std::vector<GroundTruthCorner>& corner
             append_double(out, p);
         }
         out += c.vis_left ? ",1" : ",0";
-        out += c.vis_right ? ",1\n" : ",0\n";
+        out += c.vis_right ? ",1" : ",0";
+        for (double a : c.angle_deg) {
+            out += ',';
+            // Rounded to 0.01 deg (enough for binning; keeps the files small). Unknown (a take
+            // from before the angles, rewritten): 180, facing away.
+            append_double(out, std::isfinite(a) ? std::round(a * 100.0) / 100.0 : 180.0);
+        }
+        out += c.seen[0] ? ",1" : ",0";
+        out += c.seen[1] ? ",1\n" : ",0\n";
     }
     return out;
 }

@@ -28,7 +28,10 @@ inline constexpr int kTakeVersion = 1;
 
 inline constexpr std::string_view kFramesCsvHeader =
     "index,trigger_seq,trigger_ns,left_ts_ns,right_ts_ns,left_seq,right_seq,exposure_us";
-inline constexpr std::string_view kGroundTruthCsvHeader = "u,v,x,y,z,vis_left,vis_right";
+// Version-1 takes' ground truth; the writer adds the viewing angles and the geometric visibility.
+inline constexpr std::string_view kGroundTruthCsvHeaderV1 = "u,v,x,y,z,vis_left,vis_right";
+inline constexpr std::string_view kGroundTruthCsvHeader =
+    "u,v,x,y,z,vis_left,vis_right,angle_left_deg,angle_right_deg,seen_left,seen_right";
 
 // Sanity limits on what a reader loads into memory (a hostile or corrupt take must fail cleanly,
 // not exhaust memory; YAML files: kMaxYamlBytes in io/yaml.hpp): CSV files grow with the take.

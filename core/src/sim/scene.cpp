@@ -194,12 +194,15 @@ std::vector<GroundTruthCorner> SuitScene::ground_truth(int64_t t_ns) const {
         }
 
         constexpr double kH = 1e-3;  // [squares] finite-difference step for the normal
+        const double kSeenFacingCos = std::cos(kSeenMaxAngleDeg * kDegToRad);
         // [px] around a corner that must be seen: the X-corner detector's outer ring (7/5 of its
         // radius of 5 px) and one more for its bilinear samples.
         constexpr double kSeenPx = 8.0;
         // A fabric point at (fu, fv) is seen in a view: in the image (corners: by the margin),
         // facing the camera, hidden neither by the occluder nor by the arm itself.
-        auto surface_point_visible = [&](int view, double fu, double fv, bool with_margin) {
+        auto surface_point_visible = [&](int view, double fu, double fv, bool with_margin,
+                                         double min_facing = kFacingCos,
+                                         double* angle_deg = nullptr) {
             const Vec3 x = m.fabric_point(fu, fv, p);
             const Vec3 du = m.fabric_point(fu + kH, fv, p) - m.fabric_point(fu - kH, fv, p);
             const Vec3 dv = m.fabric_point(fu, fv + kH, p) - m.fabric_point(fu, fv - kH, p);
@@ -212,7 +215,9 @@ std::vector<GroundTruthCorner> SuitScene::ground_truth(int64_t t_ns) const {
                 return false;
             const Vec3 to_cam = cam.centre - x;
             const double facing = normal.dot(to_cam) / to_cam.norm();
-            if (facing <= kFacingCos || (p.occluder && occluder_hides(p, cam.centre, x)))
+            if (angle_deg)
+                *angle_deg = std::acos(std::clamp(facing, -1.0, 1.0)) / kDegToRad;
+            if (facing <= min_facing || (p.occluder && occluder_hides(p, cam.centre, x)))
                 return false;
             // Hidden by the arm itself if its depth map is clearly nearer than the point. The map
             // holds the surface at the pixel centre, up to 0.7 px away: allow for the depth slope
@@ -237,6 +242,17 @@ std::vector<GroundTruthCorner> SuitScene::ground_truth(int64_t t_ns) const {
                 const double dir[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
                 for (int view = 0; view < 2; ++view) {
                     const Camera& cam = m.cam[view];
+                    // The geometry's own visibility and viewing angle (the scorer's coverage).
+                    c.seen[view] =
+                        surface_point_visible(view, u, v, true, kSeenFacingCos, &c.angle_deg[view]);
+                    if (!std::isfinite(c.angle_deg[view])) {
+                        // Outside the image or behind the camera: the angle still, for the record.
+                        const Vec3 du = m.fabric_point(u + kH, v, p) - m.fabric_point(u - kH, v, p);
+                        const Vec3 dv = m.fabric_point(u, v + kH, p) - m.fabric_point(u, v - kH, p);
+                        const Vec3 to_cam = cam.centre - x;
+                        const double facing = dv.cross(du).normalized().dot(to_cam) / to_cam.norm();
+                        c.angle_deg[view] = std::acos(std::clamp(facing, -1.0, 1.0)) / kDegToRad;
+                    }
                     bool vis = surface_point_visible(view, u, v, true);
                     double cx = 0, cy = 0, cz = 0;
                     vis = vis && cam.project(x, cx, cy, cz);

@@ -34,6 +34,19 @@ double d3(const cv::Point3f& a, const cv::Point3d& b) {
 
 }  // namespace
 
+ScoreSummary Scorer::summary() const {
+    ScoreSummary s = s_;
+    for (const auto& [k, j] : joins_) {
+        if (!j.waiting)
+            continue;
+        const uint64_t d = s_.frames - j.since;
+        ++s.join_corners, ++s.join_never;
+        s.join_delay_sum += d;
+        s.join_delay_max = std::max(s.join_delay_max, d);
+    }
+    return s;
+}
+
 cv::Point2i Scorer::to_truth(cv::Point2i uv) const {
     return apply(transform_, uv) + offset_;
 }
@@ -75,6 +88,12 @@ Status Scorer::begin(const MeshFrame& f0, const std::vector<GroundTruthCorner>& 
     sum_.fill(0);
     had_identity_error_.clear();
     episodes_.clear();
+    joins_.clear();
+    constexpr double kBounds[ScoreSummary::kAngleBins][2] = {
+        {0, 45}, {45, 60}, {60, 70}, {70, kSeenMaxAngleDeg}, {0, 60}};
+    for (int b = 0; b < ScoreSummary::kAngleBins; ++b)
+        s_.by_angle[size_t(b)].lo_deg = kBounds[b][0],
+        s_.by_angle[size_t(b)].hi_deg = kBounds[b][1];
     add(f0, gt0);
     return {};
 }
@@ -156,6 +175,64 @@ void Scorer::add(const MeshFrame& f, const std::vector<GroundTruthCorner>& gt) {
     s_.reacq_pending = 0;
     for (const auto& [k, ep] : episodes_)
         s_.reacq_pending += ep.waiting;
+
+    // Coverage by viewing angle and the join delay, over every corner the geometry shows in both
+    // views (known to the model or not).
+    std::array<uint64_t, ScoreSummary::kAngleBins> vis{}, rep{};
+    for (const auto& g : gt) {
+        const double a = std::max(g.angle_deg[0], g.angle_deg[1]);
+        const bool seen = g.seen[0] && g.seen[1] && std::isfinite(a);
+        auto it = vertex_of_truth.find(key({g.u, g.v}));
+        const VertexState st =
+            it == vertex_of_truth.end() ? VertexState::lost : f.state[it->second];
+        const bool reported = st == VertexState::triangulated || st == VertexState::one_view;
+        if (seen) {
+            for (int b = 0; b < ScoreSummary::kAngleBins; ++b) {
+                AngleBin& bin = s_.by_angle[size_t(b)];
+                if (!(a <= bin.hi_deg && (a > bin.lo_deg || bin.lo_deg == 0)))
+                    continue;
+                ++vis[size_t(b)], ++bin.visible;
+                rep[size_t(b)] += reported;
+                bin.reported += reported;
+                if (st == VertexState::triangulated) {
+                    ++bin.state0;
+                    ++bin.state0_scored;
+                    const double e = d3(f.pos_mm[it->second], g.pos_mm);
+                    bin.state0_sum2_mm2 += e * e;
+                }
+            }
+        }
+        const bool qualifies = seen && a <= 60.0;
+        Join& j = joins_[key({g.u, g.v})];
+        if (qualifies && !j.qualified && !j.waiting && !reported)
+            j.waiting = true, j.since = frame;
+        if (qualifies && !j.qualified && reported && !j.waiting)
+            ++s_.join_corners;  // reported in the frame it became visible: delay 0
+        if (j.waiting && reported) {
+            const uint64_t d = frame - j.since;
+            ++s_.join_corners;
+            s_.join_delay_sum += d;
+            s_.join_delay_max = std::max(s_.join_delay_max, d);
+            j.waiting = false;
+        } else if (j.waiting && !qualifies) {
+            const uint64_t d = frame - j.since;  // left before it was ever reported
+            ++s_.join_corners, ++s_.join_never;
+            s_.join_delay_sum += d;
+            s_.join_delay_max = std::max(s_.join_delay_max, d);
+            j.waiting = false;
+        }
+        j.qualified = qualifies;
+    }
+    for (int b = 0; b < ScoreSummary::kAngleBins; ++b) {
+        AngleBin& bin = s_.by_angle[size_t(b)];
+        if (vis[size_t(b)] == 0)
+            continue;
+        const double share = double(rep[size_t(b)]) / double(vis[size_t(b)]);
+        ++bin.frames;
+        bin.share_sum += share;
+        if (vis[size_t(b)] >= AngleBin::kWorstMinCorners && share < bin.worst)
+            bin.worst = share, bin.worst_frame = frame;
+    }
 }
 
 }  // namespace skincap::core

@@ -227,7 +227,10 @@ struct Tracker::Impl {
         cv::Point2i uv;
         size_t from, back;  // the border corner and the one behind it on the same grid line
         float step_px;      // length of the continued line's step in the left view [px]
+        bool curved;        // predicted by the quadratic through three corners of the line
     };
+    static constexpr int kExtendPasses = 4;  // rows that may join in one frame
+    std::vector<cv::Point3d> ext_pred_mm;    // per proposal: the continued line [mm]
     std::vector<ExtendProposal> ext_props;
     UvKeySet ext_proposed;                              // uv keys proposed this frame
     std::array<std::vector<cv::Point2f>, 2> ext_where;  // per view, per proposal: predicted [px]
@@ -300,6 +303,7 @@ struct Tracker::Impl {
     void occlusion();
     void update_state();
     void extend(const cv::Mat* img[2]);
+    size_t extend_pass(const cv::Mat* img[2]);
     void keep_images(const cv::Mat* img[2]);
     void report(uint64_t frame_index, int64_t capture_ns, size_t n, MeshFrame& out) const;
 };
@@ -574,7 +578,7 @@ Status Tracker::track(const cv::Mat& left, const cv::Mat& right, uint64_t frame_
     m.occlusion();
     timer.lap(TrackStage::occlusion);
     m.update_state();
-    if (m.prm.extend_lattice && m.frames > 0)
+    if (m.prm.extend_lattice)
         m.extend(img);
     timer.lap(TrackStage::extend);
     m.keep_images(img);
@@ -1034,10 +1038,21 @@ void Tracker::Impl::estimate_occluded(const MeshTopology& T, size_t n) {
 }
 
 // Corners that come into view (the arm turns) join the lattice: at each valid border corner, the
-// missing grid neighbour is predicted by continuing the line through it, searched in both views
-// with the polarity a neighbour must have, triangulated, and accepted only if its edge to the
-// border corner passes the edge statistics.
+// missing grid neighbour is predicted in 3D by continuing the grid line through it (a quadratic
+// through three corners of the line where there are three: on a sleeve the line curves by a
+// quarter radian a square, and a straight continuation misses by 0.4 of a square), projected into
+// both views, searched there with the kind a neighbour must have, triangulated, and accepted only
+// if its edges pass the edge statistics and it continues the line. Corners that joined are border
+// corners themselves: the passes repeat until nothing joins, so several rows that came into view
+// at once (the first frame, after an occlusion) join in the same frame.
 void Tracker::Impl::extend(const cv::Mat* img[2]) {
+    for (int pass = 0; pass < kExtendPasses; ++pass) {
+        if (extend_pass(img) == 0)
+            break;
+    }
+}
+
+size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
     const MeshTopology& T = *topo;
     const size_t n = T.vertex_count();
     auto& props = ext_props;
@@ -1046,6 +1061,8 @@ void Tracker::Impl::extend(const cv::Mat* img[2]) {
     ext_proposed.clear();
     where[0].clear();
     where[1].clear();
+    ext_pred_mm.clear();
+    auto valid = [&](int32_t j) { return j >= 0 && cur.valid[size_t(j)] != 0; };
     for (size_t i = 0; i < n; ++i) {
         if (!cur.valid[i] || !vt.view[0].found[i] || !vt.view[1].found[i])
             continue;
@@ -1058,19 +1075,25 @@ void Tracker::Impl::extend(const cv::Mat* img[2]) {
             if (auto w = ext_wait.find(uv_key(uv)); w != ext_wait.end() && w->second.next > frames)
                 continue;
             const int32_t back = T.neighbours[i][size_t((k + 2) % 4)];
-            if (back < 0 || !cur.valid[size_t(back)])
+            if (!valid(back))
                 continue;
+            const int32_t back2 = T.neighbours[size_t(back)][size_t((k + 2) % 4)];
+            const cv::Point3d& X1 = vt.pos_last_mm[i];
+            const cv::Point3d& X2 = vt.pos_last_mm[size_t(back)];
+            const bool curved = valid(back2);
+            const cv::Point3d pred =
+                curved ? 3.0 * X1 - 3.0 * X2 + vt.pos_last_mm[size_t(back2)] : 2.0 * X1 - X2;
             const cv::Point2f step = vt.view[0].px[i] - vt.view[0].px[size_t(back)];
-            props.push_back({uv, i, size_t(back), float(cv::norm(step))});
-            for (int v = 0; v < 2; ++v) {
-                const cv::Point2f p = vt.view[size_t(v)].px[i],
-                                  q = vt.view[size_t(v)].px[size_t(back)];
-                where[size_t(v)].push_back(p + (p - q));
-            }
+            props.push_back({uv, i, size_t(back), float(cv::norm(step)), curved});
+            ext_pred_mm.push_back(pred);
         }
     }
     if (props.empty())
-        return;
+        return 0;
+    // Where the line continues in each view: the 3D continuation projected (with the lens), so
+    // that a row turning away, whose squares shrink in the image, is looked for where it is.
+    for (int v = 0; v < 2; ++v)
+        project(v, ext_pred_mm, where[size_t(v)]);
     // Most proposals find nothing (the fabric's edge, the far side of the arm): the left view is
     // searched first, and the right one only where the left found a corner of the other kind near
     // the continued line. The window is what that acceptance test allows.
@@ -1083,7 +1106,7 @@ void Tracker::Impl::extend(const cv::Mat* img[2]) {
         std::clamp(int(std::ceil(0.4f * steps[steps.size() / 2])), 1, prm.max_search_radius_px);
     auto& left_fx = ext_left_fix;
     if (!refine_xcorners(*img[0], where[0], radius, left_fx, prm.xcorner))
-        return;
+        return 0;
     auto& left_ok = ext_left_ok;
     auto& right_where = ext_right_where;
     left_ok.clear();
@@ -1096,23 +1119,22 @@ void Tracker::Impl::extend(const cv::Mat* img[2]) {
         // where the line predicts it, and not back on the corner it continues from.
         if (!f.found || same_kind(f.corner.bright_angle, vt.view[0].bright_angle[from]) ||
             cv::norm(f.corner.position_px - where[0][p]) > 0.4 * step_px ||
-            cv::norm(f.corner.position_px - vt.view[0].px[from]) < 0.5 * step_px) {
-            // Nothing there: look again in 2, then every 4 frames (a corner turning into view
-            // joins a few frames late; searching every border every frame costs a fifth of the
-            // frame).
+            cv::norm(f.corner.position_px - vt.view[0].px[from]) < 0.3 * step_px) {
+            // Nothing there: a position that failed twice running is skipped every other frame
+            // (a turning row is missed by at most one frame; half the border's searches saved).
             auto& w = ext_wait[uv_key(props[p].uv)];
             w.fails = uint8_t(std::min(w.fails + 1, 2));
-            w.next = frames + (uint64_t(1) << w.fails);
+            w.next = frames + (w.fails >= 2 ? 2 : 1);
             continue;
         }
         left_ok.push_back(p);
         right_where.push_back(where[1][p]);
     }
     if (left_ok.empty())
-        return;
+        return 0;
     auto& right_fx = ext_right_fix;
     if (!refine_xcorners(*img[1], right_where, radius, right_fx, prm.xcorner))
-        return;
+        return 0;
     // Copied only when a corner joins (the lattice grows: a new topology is made anyway).
     std::vector<cv::Point2i> grid;
     auto& one = ext_one;
@@ -1140,18 +1162,17 @@ void Tracker::Impl::extend(const cv::Mat* img[2]) {
         cv::Point3d X;
         if (!triangulate_dlt(nv, nmz, 2, X) || !edge_ok(dist(X, vt.pos_last_mm[from]), 0.f))
             continue;
-        // The surface is smooth: the new corner continues the 3D line through its two neighbours
-        // (a corner one square off sideways misses by a square).
-        const cv::Point3d line = 2.0 * vt.pos_last_mm[from] - vt.pos_last_mm[props[p].back];
-        if (dist(X, line) > 0.35 * mu)
+        // The surface is smooth: the new corner continues the 3D line through its neighbours (a
+        // corner one square off sideways misses by a square; the quadratic continuation of a
+        // curved line by a few hundredths of one).
+        if (dist(X, ext_pred_mm[p]) > (props[p].curved ? 0.35 : 0.5) * mu)
             continue;
         // Every other lattice neighbour the new corner has must agree with the edge statistics,
         // and it must not be a corner the lattice has already (a lattice that wrapped around).
         bool consistent = true;
         for (int k = 0; k < 4 && consistent; ++k) {
             auto it = index_of.find(uv_key(props[p].uv + kStep[k]));
-            if (it == index_of.end() || it->second == from || it->second >= n ||
-                !cur.valid[it->second])
+            if (it == index_of.end() || it->second == from || !cur.valid[it->second])
                 continue;
             consistent = edge_ok(dist(X, vt.pos_last_mm[it->second]), 0.f);
         }
@@ -1164,10 +1185,15 @@ void Tracker::Impl::extend(const cv::Mat* img[2]) {
         grid.push_back(props[p].uv);
         known.insert(uv_key(props[p].uv));
         index_of[uv_key(props[p].uv)] = vt.pos_last_mm.size();
+        ext_wait.erase(uv_key(props[p].uv));
         add_vertex(X, at, polarity, angle);
+        cur.valid.push_back(1);  // a border corner for the next pass
     }
-    if (!grid.empty())
-        topo = std::make_shared<MeshTopology>(MeshTopology::from_grid(std::move(grid)));
+    if (grid.empty())
+        return 0;
+    const size_t joined = grid.size() - n;
+    topo = std::make_shared<MeshTopology>(MeshTopology::from_grid(std::move(grid)));
+    return joined;
 }
 
 std::shared_ptr<const MeshTopology> Tracker::topology() const {

@@ -8,6 +8,7 @@
 
 #include "../temp_dir.hpp"
 
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
@@ -88,6 +89,10 @@ std::vector<GroundTruthCorner> sample_gt(uint64_t i) {
         c.pos_mm = cv::Point3d(1.0 / 3.0 + k, -0.0 - 1e-7 * k, 1234.5678901234567 + 1e5 * i);
         c.vis_left = k % 2 == 0;
         c.vis_right = k >= 2;
+        c.angle_deg[0] = 12.25 * k;  // the writer keeps 0.01 deg
+        c.angle_deg[1] = 180.0 - 0.5 * k;
+        c.seen[0] = k != 1;
+        c.seen[1] = k >= 1;
         gt.push_back(c);
     }
     return gt;
@@ -194,6 +199,10 @@ TEST(Take, RoundTripWithMetadataAndGroundTruth) {
             EXPECT_EQ((*gt)[k].pos_mm, want[k].pos_mm);  // exact: positions round-trip
             EXPECT_EQ((*gt)[k].vis_left, want[k].vis_left);
             EXPECT_EQ((*gt)[k].vis_right, want[k].vis_right);
+            EXPECT_EQ((*gt)[k].angle_deg[0], want[k].angle_deg[0]);
+            EXPECT_EQ((*gt)[k].angle_deg[1], want[k].angle_deg[1]);
+            EXPECT_EQ((*gt)[k].seen[0], want[k].seen[0]);
+            EXPECT_EQ((*gt)[k].seen[1], want[k].seen[1]);
         }
     }
 }
@@ -1027,7 +1036,19 @@ TEST_F(FramesCsv, BadGroundTruthCsv) {
     const struct {
         std::string text, want;
     } cases[] = {
-        {"u,v,x,y,z,vis_left\n", name + ":1: header must be 'u,v,x,y,z,vis_left,vis_right'"},
+        {"u,v,x,y,z,vis_left\n",
+         name + ":1: header must be 'u,v,x,y,z,vis_left,vis_right,angle_left_deg,angle_right_deg,"
+                "seen_left,seen_right' (or, in a take written before the viewing angles, "
+                "'u,v,x,y,z,vis_left,vis_right')"},
+        {"u,v,x,y,z,vis_left,vis_right,angle_left_deg,angle_right_deg,seen_left,seen_right\n"
+         "0,0,1,2,3,1,0,12.5,190,1,1\n",
+         name + ":2: column 9 'angle_right_deg': viewing angle must be in [0, 180] deg"},
+        {"u,v,x,y,z,vis_left,vis_right,angle_left_deg,angle_right_deg,seen_left,seen_right\n"
+         "0,0,1,2,3,1,0,12.5,19,1,3\n",
+         name + ":2: column 11 'seen_right': '3' must be 0 or 1"},
+        {"u,v,x,y,z,vis_left,vis_right,angle_left_deg,angle_right_deg,seen_left,seen_right\n"
+         "0,0,1,2,3,1,0,12.5,19,1\n",
+         name + ":2: 10 fields, expected 11"},
         {"u,v,x,y,z,vis_left,vis_right\n0,0,1,2,3,1\n", name + ":2: 6 fields, expected 7"},
         {"u,v,x,y,z,vis_left,vis_right\n0,0,1,2,3,1,0\n0,1,1,2,abc,1,0\n",
          name + ":3: column 5 'z': 'abc' is not a finite decimal number"},
@@ -1056,6 +1077,11 @@ TEST_F(FramesCsv, BadGroundTruthCsv) {
     EXPECT_EQ((*g)[0].u, -3);
     EXPECT_FALSE((*g)[0].vis_left);
     EXPECT_TRUE((*g)[0].vis_right);
+    // A take from before the viewing angles: seen as vis_*, the angles unknown.
+    EXPECT_FALSE((*g)[0].seen[0]);
+    EXPECT_TRUE((*g)[0].seen[1]);
+    EXPECT_TRUE(std::isnan((*g)[0].angle_deg[0]));
+    EXPECT_TRUE(std::isnan((*g)[0].angle_deg[1]));
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -401,7 +401,8 @@ TEST(Tracker, ValidityCriterionFlagsGrossErrors) {
     scene->render(1, 0, 0, right);
     auto rest = rest_model_from_images(left, right, scene->calibration(), 20, {}, {});
     ASSERT_TRUE(rest.ok());
-    const auto topo = rest->topology;
+    // The lattice the tracker tracks in a frame (it grows as corners join, from frame 0 on).
+    std::shared_ptr<const MeshTopology> topo = rest->topology;
     std::mt19937_64 rng(17);
     struct Injected {
         uint64_t frame;
@@ -444,6 +445,7 @@ TEST(Tracker, ValidityCriterionFlagsGrossErrors) {
         }
         const size_t before = injected.size();
         ASSERT_TRUE((*tracker)->track(left, right, uint64_t(f), t, mesh).ok());
+        topo = (*tracker)->topology();
         const auto gt = scene->ground_truth(t);
         if (f == 0) {
             ASSERT_TRUE(scorer.begin(mesh, gt).ok());

@@ -7,6 +7,7 @@
 #pragma once
 
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <unordered_map>
 #include <vector>
@@ -22,6 +23,30 @@ struct StateScore {
     double rmse_mm = 0;
     double max_mm = 0;
     double mean_mm = 0;
+};
+
+// Coverage of one band of viewing angles (GroundTruthCorner::angle_deg, the larger of the two
+// views) over the corners the geometry shows in both views (GroundTruthCorner::seen), whether the
+// model knows them or not: what an animator gets of the visible suit.
+struct AngleBin {
+    double lo_deg = 0, hi_deg = 0;  // (lo, hi]; the first bin includes 0
+    uint64_t visible = 0;           // corner-frames seen in both views in this band
+    uint64_t reported = 0;          // of those, reported measured (state 0 or 1)
+    uint64_t state0 = 0;            // of those, reported in state 0
+    uint64_t frames = 0;            // frames with at least one such corner
+    double share_sum = 0;           // sum over those frames of the frame's reported share
+    // The worst frame's reported share, over frames with at least kWorstMinCorners in the band;
+    // 1 if there is none.
+    double worst = 1;
+    uint64_t worst_frame = 0;
+    uint64_t state0_scored = 0;  // state-0 vertices of corners in the band, with their error
+    double state0_sum2_mm2 = 0;
+    static constexpr uint64_t kWorstMinCorners = 1;
+    double mean_share() const { return frames ? share_sum / double(frames) : 1; }
+    double state0_share() const { return visible ? double(state0) / double(visible) : 1; }
+    double rmse_mm() const {
+        return state0_scored ? std::sqrt(state0_sum2_mm2 / double(state0_scored)) : 0;
+    }
 };
 
 struct ScoreSummary {
@@ -47,6 +72,17 @@ struct ScoreSummary {
     double reacq_delay_mean() const {
         return reacquired ? double(reacq_delay_sum) / double(reacquired) : 0;
     }
+    // Coverage by viewing angle: <=45, 45-60, 60-70, 70-75 degrees, and <=60 (the first two).
+    static constexpr int kAngleBins = 5;
+    std::array<AngleBin, kAngleBins> by_angle;
+    // Join delay: a corner that becomes seen in both views at <= 60 degrees waits until it is
+    // first reported (state 0 or 1); the frames it waited (0: reported in that same frame). One
+    // that is never reported before it leaves, or before the take ends, counts the frames it
+    // waited and is `join_never` too.
+    uint64_t join_corners = 0, join_delay_sum = 0, join_delay_max = 0, join_never = 0;
+    double join_delay_mean() const {
+        return join_corners ? double(join_delay_sum) / double(join_corners) : 0;
+    }
 };
 
 class Scorer {
@@ -54,7 +90,8 @@ class Scorer {
     // Frame 0: mapping and relabelling. Fails if the reconstruction and the truth share no corners.
     Status begin(const MeshFrame& frame0, const std::vector<GroundTruthCorner>& gt0);
     void add(const MeshFrame& frame, const std::vector<GroundTruthCorner>& gt);
-    const ScoreSummary& summary() const { return s_; }
+    // The summary, with the join episodes still waiting at the last frame added in (as waited).
+    ScoreSummary summary() const;
     // The ground-truth grid coordinates a model vertex stands for (after begin()).
     cv::Point2i to_truth(cv::Point2i uv) const;
 
@@ -73,6 +110,12 @@ class Scorer {
         uint64_t hidden_for = 0;   // length of the last absence [frames]
     };
     std::unordered_map<int64_t, Episode> episodes_;  // by truth (u,v)
+    struct Join {
+        bool waiting = false;
+        bool qualified = false;  // seen in both views at <= 60 degrees in the last frame
+        uint64_t since = 0;
+    };
+    std::unordered_map<int64_t, Join> joins_;  // by truth (u,v)
 };
 
 }  // namespace skincap::core

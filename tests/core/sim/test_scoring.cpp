@@ -1,0 +1,118 @@
+// SPDX-License-Identifier: Apache-2.0
+// The scorer's coverage by viewing angle and join delay (issue 16), on hand-made frames whose
+// answers are counted by hand.
+#include "skincap/core/sim/scoring.hpp"
+
+#include <gtest/gtest.h>
+
+#include <limits>
+#include <memory>
+#include <vector>
+
+namespace skincap::core {
+namespace {
+
+// A row of corners (u = 0..n-1, v = 0) at 20 mm spacing, each with its viewing angle.
+std::vector<GroundTruthCorner> row_truth(const std::vector<double>& angle_deg,
+                                         const std::vector<bool>& seen) {
+    std::vector<GroundTruthCorner> gt;
+    for (size_t k = 0; k < angle_deg.size(); ++k) {
+        GroundTruthCorner c;
+        c.u = int(k);
+        c.v = 0;
+        c.pos_mm = cv::Point3d(20.0 * double(k), 0, 1000);
+        c.vis_left = c.vis_right = seen[k];
+        c.seen[0] = c.seen[1] = seen[k];
+        c.angle_deg[0] = angle_deg[k];
+        c.angle_deg[1] = angle_deg[k] * 0.5;  // the larger view decides
+        gt.push_back(c);
+    }
+    return gt;
+}
+
+// A frame of the model: vertices at grid (u, 0) for each u in `uv`, at the truth's positions
+// (offset by err_mm in z), in the given states.
+MeshFrame model_frame(const std::vector<int>& uv, const std::vector<VertexState>& state,
+                      double err_mm = 0) {
+    std::vector<cv::Point2i> grid;
+    for (int u : uv)
+        grid.emplace_back(u, 0);
+    MeshFrame f;
+    f.topology = std::make_shared<MeshTopology>(MeshTopology::from_grid(grid));
+    for (size_t i = 0; i < uv.size(); ++i)
+        f.pos_mm.emplace_back(float(20.0 * uv[i]), 0.f, float(1000.0 + err_mm));
+    f.state = state;
+    return f;
+}
+
+constexpr VertexState S0 = VertexState::triangulated, S1 = VertexState::one_view,
+                      S2 = VertexState::interpolated, S3 = VertexState::lost;
+
+TEST(ScorerAngles, BinsByTheLargerViewAndCountsCornersTheModelDoesNotKnow) {
+    // Corners at 10, 50, 65, 72 and 80 degrees (the last is not seen: beyond 75), and one at 30
+    // that is hidden. The model knows u = 0..3 and 5.
+    const auto gt = row_truth({10, 50, 65, 72, 80, 30}, {true, true, true, true, false, false});
+    Scorer sc;
+    ASSERT_TRUE(sc.begin(model_frame({0, 1, 2, 3, 5}, {S0, S0, S1, S2, S0}, 0.1), gt).ok());
+    // Frame 1: u = 1 is lost, u = 3 is one-view; u = 2 is unknown (a model without it).
+    sc.add(model_frame({0, 1, 3, 5}, {S0, S3, S1, S0}, 0.1), gt);
+    const ScoreSummary s = sc.summary();
+    const auto& b = s.by_angle;
+    EXPECT_EQ(b[0].visible, 2u);  // u = 0, both frames
+    EXPECT_EQ(b[1].visible, 2u);  // u = 1
+    EXPECT_EQ(b[2].visible, 2u);  // u = 2
+    EXPECT_EQ(b[3].visible, 2u);  // u = 3
+    EXPECT_EQ(b[4].visible, 4u);  // <= 60: u = 0 and 1
+    EXPECT_DOUBLE_EQ(b[0].mean_share(), 1.0);
+    EXPECT_DOUBLE_EQ(b[1].mean_share(), 0.5);  // reported in frame 0, lost in frame 1
+    EXPECT_DOUBLE_EQ(b[1].worst, 0.0);
+    EXPECT_EQ(b[1].worst_frame, 1u);
+    EXPECT_DOUBLE_EQ(b[2].mean_share(), 0.5);  // one view in frame 0, unknown in frame 1
+    EXPECT_DOUBLE_EQ(b[2].state0_share(), 0.0);
+    EXPECT_DOUBLE_EQ(b[3].mean_share(), 0.5);  // interpolated, then one view
+    EXPECT_DOUBLE_EQ(b[4].mean_share(), 0.75);
+    EXPECT_DOUBLE_EQ(b[4].worst, 0.5);
+    // State-0 RMSE of the band: every state-0 vertex is 0.1 mm off.
+    EXPECT_NEAR(b[0].rmse_mm(), 0.1, 1e-4);
+    EXPECT_EQ(b[0].state0_scored, 2u);
+    EXPECT_EQ(b[3].state0_scored, 0u);
+}
+
+TEST(ScorerAngles, JoinDelayCountsWaitsAndCornersThatLeaveUnreported) {
+    // u = 0 seen throughout and reported from frame 0; u = 1 seen from frame 1, reported from
+    // frame 3 (delay 2); u = 2 seen at frames 1..2, never reported (leaves: waited 2); u = 3 seen
+    // from frame 2 and still waiting at the end (frames 2..4: waited 3); u = 4 at 70 deg: no join.
+    const std::vector<double> ang{20, 20, 20, 20, 70};
+    auto truth = [&](int f) {
+        return row_truth(ang, {true, f >= 1, f == 1 || f == 2, f >= 2, true});
+    };
+    Scorer sc;
+    ASSERT_TRUE(sc.begin(model_frame({0}, {S0}), truth(0)).ok());
+    sc.add(model_frame({0}, {S0}), truth(1));
+    sc.add(model_frame({0}, {S0}), truth(2));
+    sc.add(model_frame({0, 1}, {S0, S0}), truth(3));
+    sc.add(model_frame({0, 1}, {S0, S2}), truth(4));  // u = 1 lost again later: no new episode
+    const ScoreSummary s = sc.summary();
+    EXPECT_EQ(s.join_corners, 4u);  // u = 0 (0), u = 1 (2), u = 2 (2, never), u = 3 (3, never)
+    EXPECT_EQ(s.join_never, 2u);
+    EXPECT_EQ(s.join_delay_sum, 7u);
+    EXPECT_EQ(s.join_delay_max, 3u);
+    EXPECT_DOUBLE_EQ(s.join_delay_mean(), 7.0 / 4.0);
+    // The waiting episode is only added when the summary is asked for: asking twice is the same.
+    EXPECT_EQ(sc.summary().join_corners, 4u);
+}
+
+TEST(ScorerAngles, ATakeWithoutAnglesHasNoBands) {
+    auto gt = row_truth({10, 20}, {true, true});
+    for (auto& g : gt)
+        g.angle_deg[0] = g.angle_deg[1] = std::numeric_limits<double>::quiet_NaN();
+    Scorer sc;
+    ASSERT_TRUE(sc.begin(model_frame({0, 1}, {S0, S0}), gt).ok());
+    const ScoreSummary s = sc.summary();
+    for (const auto& b : s.by_angle)
+        EXPECT_EQ(b.visible, 0u);
+    EXPECT_EQ(s.join_corners, 0u);
+}
+
+}  // namespace
+}  // namespace skincap::core
