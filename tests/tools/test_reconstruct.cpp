@@ -61,6 +61,17 @@ TEST_F(ReconstructCommand, WritesOnePlyPerFrameAndScores) {
         std::snprintf(name, sizeof name, "left_%06d.png", i);
         EXPECT_EQ(cv::imread((ov / name).string()).channels(), 3);
     }
+    {
+        // One row per frame for scripts (scripts/growth-picture.sh): frame, vertices, joined, ...
+        std::ifstream csv(ov / "overlays.csv");
+        std::string line;
+        ASSERT_TRUE(std::getline(csv, line));
+        EXPECT_EQ(line.rfind("frame,vertices,joined,back_to_0,", 0), 0u) << line;
+        int rows = 0;
+        while (std::getline(csv, line))
+            ++rows;
+        EXPECT_EQ(rows, 8);
+    }
     EXPECT_TRUE(fs::exists(out / "rest_model.yml"));
     EXPECT_TRUE(fs::exists(out / "report.csv"));
     EXPECT_FALSE(fs::exists(tmp_ / "mesh.partial"));

@@ -12,6 +12,7 @@
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "commands.hpp"
 #include "progress.hpp"
@@ -141,6 +142,18 @@ int run(const Args& a) {
     std::array<uint64_t, core::kVertexStateCount> state_sum{};
     core::MeshFrame mesh;
     cv::Mat bgr;
+    // The overlays' growth marks: the previous frame's states (the tracker appends the vertices
+    // that join the lattice at the end of its topology) and one row per frame for scripts that pick
+    // frames and crops (scripts/growth-picture.sh).
+    std::vector<core::VertexState> previous_state;
+    core::OverlayOptions ov_opt;
+    std::ofstream ov_csv;
+    if (!overlay.empty()) {
+        ov_csv.open(overlay / "overlays.csv");
+        ov_csv << "frame,vertices,joined,back_to_0,state0,state1,state2,state3,"
+                  "left_x,left_y,left_w,left_h,right_x,right_y,right_w,right_h,legend_x,legend_y,"
+                  "legend_w,legend_h\n";
+    }
     for (size_t i = 0; i < n; ++i) {
         auto fr = i == 0 ? std::move(f0) : take.read_frame(i);
         if (!fr)
@@ -167,13 +180,38 @@ int run(const Args& a) {
             state_sum[size_t(s)] += r.state_counts[size_t(s)];
         if (!overlay.empty()) {
             const cv::Mat* img[2] = {&fr->left, &fr->right};
+            core::overlay_growth(previous_state, mesh.state, i == 0, ov_opt);
+            ov_opt.labels = i == 0;
+            // Readable after a docs picture scales a crop down: 3 px dots at 900 px wide, more
+            // on larger images.
+            ov_opt.dot_px = std::max(3.0, fr->left.cols / 300.0);
+            ov_opt.legend_text_px = std::max(14, fr->left.cols / 72);
+            core::OverlayCounts counts;
+            cv::Rect bbox[2], legend;
             for (int v = 0; v < 2; ++v) {
-                core::draw_overlay(*img[v], *mesh.topology, (*tracker)->image_points(v),
-                                   (*tracker)->found(v), mesh.state, i == 0, bgr);
+                ov_opt.title = "frame " + std::to_string(i) + (v == 0 ? ", left" : ", right");
+                const auto& px = (*tracker)->image_points(v);
+                const auto& found = (*tracker)->found(v);
+                legend = core::draw_overlay(*img[v], *mesh.topology, px, found, mesh.state, ov_opt,
+                                            bgr, &counts);
+                std::vector<cv::Point2f> seen;
+                for (size_t k = 0; k < std::min(px.size(), found.size()); ++k)
+                    if (found[k])
+                        seen.push_back(px[k]);
+                if (!seen.empty())
+                    bbox[v] = cv::boundingRect(seen);
                 const fs::path file = overlay / frame_name(v == 0 ? "left_" : "right_", i, ".png");
                 if (!cv::imwrite(file.string(), bgr))
                     throw std::runtime_error(file.string() + ": cannot write");
             }
+            ov_csv << i << "," << mesh.state.size() << "," << counts.joined << ","
+                   << counts.back_to_0;
+            for (uint32_t c : counts.state)
+                ov_csv << "," << c;
+            for (const cv::Rect& b : {bbox[0], bbox[1], legend})
+                ov_csv << "," << b.x << "," << b.y << "," << b.width << "," << b.height;
+            ov_csv << "\n";
+            previous_state = mesh.state;
         }
         progress.update(i + 1, std::to_string(r.state_counts[0]) + "/" +
                                    std::to_string(mesh.pos_mm.size()) + " in state 0");
@@ -182,6 +220,11 @@ int run(const Args& a) {
     report.close();
     if (!report)
         throw std::runtime_error((out / "report.csv").string() + ": write failed");
+    if (ov_csv.is_open()) {
+        ov_csv.close();
+        if (!ov_csv)
+            throw std::runtime_error((overlay / "overlays.csv").string() + ": write failed");
+    }
     fs::rename(out, a.out);
     if (!overlay.empty())
         fs::rename(overlay, a.overlay);
@@ -219,7 +262,8 @@ Command register_reconstruct(CLI::App& app) {
                     "Output folder for frame_NNNNNN.ply, report.csv, rest_model.yml, sequence.yml")
         ->required();
     sub->add_option("--overlay", args->overlay,
-                    "Also write each view with the tracked corners drawn");
+                    "Also write each view with the tracked corners drawn (left_/right_NNNNNN.png: "
+                    "states, corners that joined the lattice, a legend) and overlays.csv");
     sub->add_option("--rest-model", args->rest_model,
                     "Use this saved rest model instead of frame 0");
     sub->add_option("--validity-c", args->validity_c, "Validity criterion's c (paper eq. 1)")

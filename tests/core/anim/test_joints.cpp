@@ -204,8 +204,11 @@ TEST(Overlay, FrameZeroDrawsGridLabels) {
     const std::vector<uint8_t> found(px.size(), 1);
     const std::vector<VertexState> st(px.size(), VertexState::triangulated);
     cv::Mat plain, labelled;
-    draw_overlay(grey, l.topo, px, found, st, false, plain);
-    draw_overlay(grey, l.topo, px, found, st, true, labelled);
+    OverlayOptions o;
+    o.legend = false;
+    draw_overlay(grey, l.topo, px, found, st, o, plain);
+    o.labels = true;
+    draw_overlay(grey, l.topo, px, found, st, o, labelled);
     cv::Mat diff;
     cv::absdiff(plain, labelled, diff);
     // Labels are drawn up and to the right of each corner.
