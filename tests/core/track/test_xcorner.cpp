@@ -334,5 +334,105 @@ TEST(XCorner, GoldenDigestBitIdentical) {
     EXPECT_EQ(h_fix, 0x22bd56f8880d7c9full);
 }
 
+// The same kind of integer-only input, foreshortened 9 x 24 px squares rotated 30 deg (the small
+// scale's regime, no clutter): radius 5 and 10 digests taken before the radius-3 ring was added
+// (outputs on existing inputs must not change), radius 3's own (the same bytes on aarch64).
+cv::Mat golden_foreshortened_input() {
+    const int W = 320, H = 240;
+    // u (the 9 px direction), v (24 px) in 1/2^20 squares per 1/8 px: board point (15.3, 5.4)
+    // at pixel (160, 120).
+    const int64_t au = 12612, bu = 7282, cu = -7090867;
+    const int64_t av = -2731, bv = 4730, cv0 = 4617190;
+    cv::Mat img(H, W, CV_8UC1);
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            int light = 0;
+            for (int j = 0; j < 4; ++j)
+                for (int i = 0; i < 4; ++i) {
+                    const int64_t sx = 8 * x + 2 * i - 3, sy = 8 * y + 2 * j - 3;
+                    const int64_t u = au * sx + bu * sy + cu, v = av * sx + bv * sy + cv0;
+                    const int64_t iu = u >> 20, iv = v >> 20;
+                    const bool on_board = iu >= 0 && iu < 30 && iv >= 0 && iv < 11;
+                    light += (!on_board || ((iu + iv) & 1) == 0) ? 1 : 0;
+                }
+            img.at<uint8_t>(y, x) = static_cast<uint8_t>(35 + (180 * light + 8) / 16);
+        }
+    cv::Mat out = img.clone();
+    uint64_t s = 4048;
+    for (int y = 1; y < H - 1; ++y)
+        for (int x = 1; x < W - 1; ++x) {
+            int acc = 0;
+            for (int j = -1; j <= 1; ++j)
+                for (int i = -1; i <= 1; ++i)
+                    acc += (2 - std::abs(i)) * (2 - std::abs(j)) * img.at<uint8_t>(y + j, x + i);
+            const int v = (acc + 8) / 16 + static_cast<int>(splitmix64(s) % 9) - 4;
+            out.at<uint8_t>(y, x) = static_cast<uint8_t>(std::clamp(v, 0, 255));
+        }
+    return out;
+}
+
+struct GoldenRun {
+    size_t detections = 0;
+    int refined = 0;
+    uint64_t h_det = 0, h_fix = 0;
+};
+
+GoldenRun golden_run(const cv::Mat& img, const XCornerParams& p) {
+    GoldenRun g;
+    std::vector<XCorner> det;
+    EXPECT_TRUE(detect_xcorners(img, p, det).ok());
+    g.detections = det.size();
+    g.h_det = fnv1a(kFnvBasis, static_cast<uint32_t>(det.size()));
+    for (const XCorner& c : det)
+        g.h_det = digest(g.h_det, c);
+    // Refinement from the detections moved by up to +-2 px (exact eighths), plus flat places.
+    std::vector<cv::Point2f> pred;
+    uint64_t s = 91;
+    for (const XCorner& c : det) {
+        const float dx = static_cast<float>(static_cast<int>(splitmix64(s) % 33) - 16) / 8.f;
+        const float dy = static_cast<float>(static_cast<int>(splitmix64(s) % 33) - 16) / 8.f;
+        pred.emplace_back(c.position_px.x + dx, c.position_px.y + dy);
+    }
+    pred.emplace_back(20.f, 20.f);
+    pred.emplace_back(300.f, 220.f);
+    std::vector<XCornerFix> fix;
+    EXPECT_TRUE(refine_xcorners(img, pred, 3, fix, p).ok());
+    g.h_fix = fnv1a(kFnvBasis, static_cast<uint32_t>(fix.size()));
+    for (const XCornerFix& f : fix) {
+        g.refined += f.found ? 1 : 0;
+        g.h_fix = fnv1a(g.h_fix, static_cast<uint8_t>(f.found));
+        g.h_fix = fnv1a(g.h_fix, static_cast<uint8_t>(f.reason));
+        g.h_fix = digest(g.h_fix, f.corner);
+    }
+    return g;
+}
+
+TEST(XCorner, GoldenDigestForeshortened) {
+    const cv::Mat img = golden_foreshortened_input();
+    uint64_t h_in = kFnvBasis;
+    for (int y = 0; y < img.rows; ++y)
+        h_in = fnv1a(h_in, img.ptr<uint8_t>(y), static_cast<size_t>(img.cols));
+    std::printf("golden foreshortened: input %016llx\n", static_cast<unsigned long long>(h_in));
+    EXPECT_EQ(h_in, 0x3a91432471646175ull);
+    struct Case {
+        int ring, refine;
+        uint64_t h_det, h_fix;
+    };
+    const Case cases[] = {{5, 4, 0x6dffdf5dd9a12116ull, 0x3ffd68ff48aaeeb8ull},
+                          {5, 2, 0x386dc103cb72363cull, 0xbfb7b2921f6dba44ull},
+                          {10, 4, 0x4d25767f9dce13f5ull, 0x79e48d1640a72d7cull}};
+    for (const Case& c : cases) {
+        XCornerParams p;
+        p.ring_radius_px = c.ring;
+        p.refine_radius_px = c.refine;
+        const GoldenRun g = golden_run(img, p);
+        std::printf("  ring %d refine %d: %zu detections %016llx, %d of %zu refined %016llx\n",
+                    c.ring, c.refine, g.detections, static_cast<unsigned long long>(g.h_det),
+                    g.refined, g.detections + 2, static_cast<unsigned long long>(g.h_fix));
+        EXPECT_EQ(g.h_det, c.h_det) << "ring " << c.ring << " refine " << c.refine;
+        EXPECT_EQ(g.h_fix, c.h_fix) << "ring " << c.ring << " refine " << c.refine;
+    }
+}
+
 }  // namespace
 }  // namespace skincap::core
