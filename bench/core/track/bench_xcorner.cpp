@@ -1,10 +1,12 @@
 // SPDX-License-Identifier: Apache-2.0
 // X-corner detector at the camera's resolution (1456x1088) on a seeded synthetic checker with
-// ~800 corners, next to OpenCV's corner detectors on the same image in the same run. OpenCV runs
-// single-threaded (cv::setNumThreads(1)), like our detector.
+// ~800 corners (refinement at ring radius 3 and 5 side by side), next to OpenCV's corner detectors
+// on the same image in the same run. OpenCV runs single-threaded (cv::setNumThreads(1)), like our
+// detector.
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <vector>
@@ -137,6 +139,43 @@ void BM_RefineXCorners(benchmark::State& state) {
     state.counters["found"] = found;
 }
 BENCHMARK(BM_RefineXCorners)->Arg(2)->Arg(3)->Unit(benchmark::kMicrosecond);
+
+// refine_xcorners at ring radius 3 (xcorner_params_for_ring_radius(3): refine radius 3) and 5 (the
+// defaults, refine radius 4) on the same predictions, search +-2 px, both timed in every iteration
+// so that the ratio comes from the same run (and the same machine load).
+void BM_RefineXCorners_Ring3vs5(benchmark::State& state) {
+    const Scene& sc = scene();
+    const XCornerParams p3 = skincap::core::xcorner_params_for_ring_radius(3);
+    const XCornerParams p5;
+    std::vector<XCornerFix> out3, out5;
+    double t3 = 0, t5 = 0;
+    for (auto _ : state) {
+        const auto a = std::chrono::steady_clock::now();
+        if (!skincap::core::refine_xcorners(sc.gray, sc.predicted, 2, out3, p3).ok())
+            state.SkipWithError("refine failed");
+        const auto b = std::chrono::steady_clock::now();
+        if (!skincap::core::refine_xcorners(sc.gray, sc.predicted, 2, out5, p5).ok())
+            state.SkipWithError("refine failed");
+        const auto c = std::chrono::steady_clock::now();
+        benchmark::DoNotOptimize(out3.data());
+        benchmark::DoNotOptimize(out5.data());
+        t3 += std::chrono::duration<double, std::micro>(b - a).count();
+        t5 += std::chrono::duration<double, std::micro>(c - b).count();
+    }
+    int found3 = 0, found5 = 0;
+    for (const XCornerFix& f : out3)
+        found3 += f.found ? 1 : 0;
+    for (const XCornerFix& f : out5)
+        found5 += f.found ? 1 : 0;
+    const double n = static_cast<double>(state.iterations());
+    state.counters["predictions"] = static_cast<double>(sc.predicted.size());
+    state.counters["found_r3"] = found3;
+    state.counters["found_r5"] = found5;
+    state.counters["r3_us"] = t3 / n;
+    state.counters["r5_us"] = t5 / n;
+    state.counters["r3_over_r5"] = t5 > 0 ? t3 / t5 : 0;
+}
+BENCHMARK(BM_RefineXCorners_Ring3vs5)->Unit(benchmark::kMicrosecond);
 
 void BM_OpenCV_goodFeaturesToTrack(benchmark::State& state) {
     cv::setNumThreads(1);

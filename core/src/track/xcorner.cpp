@@ -15,10 +15,13 @@ namespace skincap::core {
 namespace {
 
 // The 16 ring offsets in increasing image angle, starting at +x. Radius 5: the FAST-16 derived
-// ring of the ChESS paper. Radius 10: the 22.5-degree directions rounded (radii 9.85..10).
-// angle[]: atan2(dy, dx) in binary angle units, rounded; angle[16] closes the turn. Inner rings:
-// the FAST radius-3 circle for radius 5, the radius-5 ring for radius 10; outer rings: the ring's
-// directions at radius 7 (14), rounded.
+// ring of the ChESS paper. Radius 10: the 22.5-degree directions rounded (radii 9.85..10). Radius
+// 3: the FAST-16 circle itself (radii 3..3.16). angle[]: atan2(dy, dx) in binary angle units,
+// rounded; angle[16] closes the turn. Inner rings: the FAST radius-3 circle for radius 5, the
+// radius-5 ring for radius 10; outer rings: the ring's directions at radius 7 (14), rounded. For
+// radius 3 neither fits on whole pixels (radius 1.8 and 4.2 rounded are a few squares and
+// diamonds), so its inner and outer rings are the ring's own directions at exactly 2 and 4.2 px,
+// in 1/256 px (sub_bits 8) and bilinearly sampled like the rest; 5 and 10 keep whole pixels.
 struct RingDef {
     int radius;
     int dx[16];
@@ -28,9 +31,10 @@ struct RingDef {
     int idy[16];
     int odx[16];  // the outer ring (about 7/5 of the radius)
     int ody[16];
-    int extent;  // max |offset| over all three rings
+    int extent;  // max |offset| over all three rings, whole pixels (rounded up)
     int32_t iangle[17];
     int32_t oangle[17];
+    int sub_bits = 0;  // idx..ody in 1/2^sub_bits px
 };
 constexpr RingDef kRing5 = {5,
                             {5, 5, 3, 2, 0, -2, -3, -5, -5, -5, -3, -2, 0, 2, 3, 5},
@@ -61,24 +65,78 @@ constexpr RingDef kRing10 = {10,
                              {0, 4510, 8192, 11874, 16384, 20894, 24576, 28258, 32768, 37278, 40960,
                               44642, 49152, 53662, 57344, 61026, 65536}};
 
+// Radius 3's inner and outer rings: r_q8 / 256 px along the FAST circle's directions, whose unit
+// vectors are (1, 0), (3, 1) / sqrt(10), (1, 1) / sqrt(2) and their mirror images; components in
+// 1/65536 (0.316228, 0.707107, 0.948683 rounded), products rounded half away from zero.
+constexpr int kUnit3Q16[4][2] = {{65536, 0}, {62172, 20724}, {46341, 46341}, {20724, 62172}};
+constexpr int scale_q16(int r_q8, int u_q16) {
+    const int m = (r_q8 * (u_q16 < 0 ? -u_q16 : u_q16) + 32768) >> 16;
+    return u_q16 < 0 ? -m : m;
+}
+constexpr int ring3_component(int r_q8, int n, bool y) {
+    // n in 0..15: quadrant q = n / 4 rotates the first quadrant's vector by q quarter turns.
+    const int ux = kUnit3Q16[n & 3][0];
+    const int uy = kUnit3Q16[n & 3][1];
+    const int q = n >> 2;
+    const int rx = q == 0 ? ux : q == 1 ? -uy : q == 2 ? -ux : uy;
+    const int ry = q == 0 ? uy : q == 1 ? ux : q == 2 ? -uy : -ux;
+    return scale_q16(r_q8, y ? ry : rx);
+}
+constexpr int kRing3InnerQ8 = 512;   // 2 px
+constexpr int kRing3OuterQ8 = 1075;  // 4.2 px (4.199)
+constexpr RingDef make_ring3() {
+    RingDef d = {3,
+                 {3, 3, 2, 1, 0, -1, -2, -3, -3, -3, -2, -1, 0, 1, 2, 3},
+                 {0, 1, 2, 3, 3, 3, 2, 1, 0, -1, -2, -3, -3, -3, -2, -1},
+                 {0, 3356, 8192, 13028, 16384, 19740, 24576, 29412, 32768, 36124, 40960, 45796,
+                  49152, 52508, 57344, 62180, 65536},
+                 {},
+                 {},
+                 {},
+                 {},
+                 5,
+                 {},
+                 {},
+                 8};
+    for (int n = 0; n < 16; ++n) {
+        d.idx[n] = ring3_component(kRing3InnerQ8, n, false);
+        d.idy[n] = ring3_component(kRing3InnerQ8, n, true);
+        d.odx[n] = ring3_component(kRing3OuterQ8, n, false);
+        d.ody[n] = ring3_component(kRing3OuterQ8, n, true);
+    }
+    for (int n = 0; n <= 16; ++n) {
+        d.iangle[n] = d.angle[n];
+        d.oangle[n] = d.angle[n];
+    }
+    return d;
+}
+constexpr RingDef kRing3 = make_ring3();
+static_assert(kRing3.odx[0] == kRing3OuterQ8 && kRing3.ody[4] == kRing3OuterQ8 &&
+              kRing3.idx[8] == -kRing3InnerQ8 && kRing3.idy[12] == -kRing3InnerQ8);
+static_assert(kRing3.extent * 256 >= kRing3OuterQ8);
+
 const RingDef& ring_def(int radius) {
-    return radius == 10 ? kRing10 : kRing5;
+    return radius == 10 ? kRing10 : radius == 3 ? kRing3 : kRing5;
 }
 
 struct Ring {
     const RingDef* def;
     ptrdiff_t step;
     ptrdiff_t off[16];
-    ptrdiff_t inner[16];
-    ptrdiff_t outer[16];
+    // The inner and outer rings in 1/256 px (whole pixels x 256 for radius 5 and 10).
+    int32_t inner_x[16], inner_y[16];
+    int32_t outer_x[16], outer_y[16];
 };
 
 Ring make_ring(int radius, ptrdiff_t step) {
-    Ring r{&ring_def(radius), step, {}, {}, {}};
+    Ring r{&ring_def(radius), step, {}, {}, {}, {}, {}};
+    const int up = kXCornerPosBits - r.def->sub_bits;
     for (int n = 0; n < 16; ++n) {
         r.off[n] = r.def->dy[n] * step + r.def->dx[n];
-        r.inner[n] = r.def->idy[n] * step + r.def->idx[n];
-        r.outer[n] = r.def->ody[n] * step + r.def->odx[n];
+        r.inner_x[n] = r.def->idx[n] * (1 << up);
+        r.inner_y[n] = r.def->idy[n] * (1 << up);
+        r.outer_x[n] = r.def->odx[n] * (1 << up);
+        r.outer_y[n] = r.def->ody[n] * (1 << up);
     }
     return r;
 }
@@ -195,6 +253,14 @@ inline int32_t bilinear(const uint8_t* c, ptrdiff_t off, ptrdiff_t step, int32_t
     return ((256 - fy) * top + fy * bottom + 128) >> 8;
 }
 
+// The same at the point (x_q8, y_q8) / 256 (non-negative): for whole-pixel offsets from a point,
+// exactly bilinear() with that point's weights.
+inline int32_t bilinear_at(const cv::Mat& img, int32_t x_q8, int32_t y_q8) {
+    const uint8_t* c = img.ptr<uint8_t>(y_q8 >> kXCornerPosBits) + (x_q8 >> kXCornerPosBits);
+    return bilinear(c, 0, static_cast<ptrdiff_t>(img.step[0]), x_q8 & (kXCornerPosScale - 1),
+                    y_q8 & (kXCornerPosScale - 1));
+}
+
 // Sign changes of v (deviations from the ring mean, > 0 bright) around the ring and their angles
 // by linear interpolation between the two samples. Returns the count (5: more than four).
 int ring_crossings(const int32_t* v, const int32_t* ang, int cross_at[4], int32_t t[5]) {
@@ -241,8 +307,8 @@ XCornerReject check_ring(const cv::Mat& img, int32_t x_q8, int32_t y_q8, const R
     int32_t sum = 0, sum_in = 0, sum_out = 0;
     for (int n = 0; n < 16; ++n) {
         v[n] = bilinear(c, ring.off[n], step, fx, fy);
-        vin[n] = bilinear(c, ring.inner[n], step, fx, fy);
-        vout[n] = bilinear(c, ring.outer[n], step, fx, fy);
+        vin[n] = bilinear_at(img, x_q8 + ring.inner_x[n], y_q8 + ring.inner_y[n]);
+        vout[n] = bilinear_at(img, x_q8 + ring.outer_x[n], y_q8 + ring.outer_y[n]);
         sum += v[n];
         sum_in += vin[n];
         sum_out += vout[n];
@@ -330,6 +396,7 @@ XCornerReject check_ring(const cv::Mat& img, int32_t x_q8, int32_t y_q8, const R
 // ---------------------------------------------------------------------------------------------
 // Sub-pixel refinement by point symmetry.
 constexpr int kMaxRefineRadius = 6;
+constexpr int kMaxRefineRadiusRing3 = 3;  // ring radius 3: the window no wider than the ring
 constexpr int kMaxDrift_px = 3;  // the refined point may lie up to 3 px from the response peak
 constexpr int kMaxPairs = 64;    // pairs per parity class; radius 6 has at most 56
 
@@ -691,14 +758,18 @@ Status validate_xcorner_params(const XCornerParams& p) {
     auto bad = [](const char* what) {
         return make_error(Errc::invalid_argument, std::string("xcorner params: ") + what);
     };
-    if (p.ring_radius_px != 5 && p.ring_radius_px != 10)
-        return bad("ring_radius_px must be 5 or 10");
+    if (p.ring_radius_px != 3 && p.ring_radius_px != 5 && p.ring_radius_px != 10)
+        return bad("ring_radius_px must be 3, 5 or 10");
     if (p.nms_radius_px < 1 || p.nms_radius_px > 8)
         return bad("nms_radius_px must be in 1..8");  // the window stays inside the margin
     if (p.relative_threshold_permille < 0 || p.relative_threshold_permille > 1000)
         return bad("relative_threshold_permille must be in 0..1000");
     if (p.refine_radius_px < 2 || p.refine_radius_px > kMaxRefineRadius)
         return bad("refine_radius_px must be in 2..6");
+    if (p.ring_radius_px == 3 && p.refine_radius_px > kMaxRefineRadiusRing3)
+        return bad(
+            "refine_radius_px must be in 2..3 with ring_radius_px 3 (the symmetry window "
+            "no wider than the ring; see xcorner_params_for_ring_radius)");
     if (p.min_sector_contrast < 0 || p.min_sector_contrast > 255)
         return bad("min_sector_contrast must be in 0..255");
     if (p.min_sector_balance_permille < 0 || p.min_sector_balance_permille > 1000 ||
@@ -714,11 +785,26 @@ Status validate_xcorner_params(const XCornerParams& p) {
     return {};
 }
 
+XCornerParams xcorner_params_for_ring_radius(int ring_radius_px, const XCornerParams& base) {
+    XCornerParams p = base;
+    p.ring_radius_px = ring_radius_px;
+    if (ring_radius_px == 3) {
+        p.refine_radius_px = std::min(p.refine_radius_px, kMaxRefineRadiusRing3);
+        p.nms_radius_px = std::min(p.nms_radius_px, 2);
+        p.min_response = p.min_response / 4 * 3;  // blur takes more off a ring this close
+    }
+    return p;
+}
+
+int xcorner_ring_radius_for_square_px(float short_side_px) {
+    return short_side_px < kXCornerSmallRingBelowPx ? 3 : 5;
+}
+
 Status xcorner_response_map(const cv::Mat& gray8, int ring_radius_px, cv::Mat& response16s) {
     if (Status s = check_image(gray8); !s)
         return s;
-    if (ring_radius_px != 5 && ring_radius_px != 10)
-        return make_error(Errc::invalid_argument, "xcorner: ring radius must be 5 or 10");
+    if (ring_radius_px != 3 && ring_radius_px != 5 && ring_radius_px != 10)
+        return make_error(Errc::invalid_argument, "xcorner: ring radius must be 3, 5 or 10");
     response16s.create(gray8.size(), CV_16SC1);
     response16s.setTo(0);
     const Ring ring = make_ring(ring_radius_px, static_cast<ptrdiff_t>(gray8.step[0]));
@@ -760,7 +846,9 @@ Status detect_xcorners(const cv::Mat& gray8, const XCornerParams& p, std::vector
     };
     auto block_x = [&](int j) { return std::min(x0 + j * kLanes, x1 - kLanes); };
     const int32_t thr = std::max<int32_t>(p.min_response, std::numeric_limits<int16_t>::min() + 1);
-    const int32_t pre_thr = thr / 3;
+    // Radius 3's peaks are narrower (a pixel off one can keep less than a third of it): a lower
+    // bar for the rows between.
+    const int32_t pre_thr = p.ring_radius_px == 3 ? thr / 8 : thr / 3;
     const bool sparse = !p.dense_response && nblocks > 0;
     // Even rows (from b) in full, with each 16-pixel block's maximum.
     auto full_row = [&](int y) {

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <string>
 #include <type_traits>
 #include <vector>
 
@@ -420,7 +421,9 @@ TEST(XCorner, GoldenDigestForeshortened) {
     };
     const Case cases[] = {{5, 4, 0x6dffdf5dd9a12116ull, 0x3ffd68ff48aaeeb8ull},
                           {5, 2, 0x386dc103cb72363cull, 0xbfb7b2921f6dba44ull},
-                          {10, 4, 0x4d25767f9dce13f5ull, 0x79e48d1640a72d7cull}};
+                          {10, 4, 0x4d25767f9dce13f5ull, 0x79e48d1640a72d7cull},
+                          {3, 3, 0xbb04b18ddfc39d10ull, 0xfbf604aa4e54a89dull},
+                          {3, 2, 0x602efff121df3883ull, 0xf0f779496c9ff0a0ull}};
     for (const Case& c : cases) {
         XCornerParams p;
         p.ring_radius_px = c.ring;
@@ -434,5 +437,171 @@ TEST(XCorner, GoldenDigestForeshortened) {
     }
 }
 
+// ---------------------------------------------------------------------------------------------
+// The small ring (radius 3, for squares foreshortened to under 10 px across; accuracy on such
+// squares in test_xcorner_heavy.cpp).
+
+TEST(XCornerSmallRing, ResponseIsChessFormula) {
+    cv::Mat img(40, 50, CV_8UC1);
+    uint64_t s = 9;
+    for (int y = 0; y < img.rows; ++y)
+        for (int x = 0; x < img.cols; ++x)
+            img.at<uint8_t>(y, x) = static_cast<uint8_t>(splitmix64(s) & 255);
+    cv::Mat r;
+    ASSERT_TRUE(xcorner_response_map(img, 3, r).ok());
+    const int d[16][2] = {{3, 0},  {3, 1},  {2, 2},  {1, 3},   {0, 3},   {-1, 3},
+                          {-2, 2}, {-3, 1}, {-3, 0}, {-3, -1}, {-2, -2}, {-1, -3},
+                          {0, -3}, {1, -3}, {2, -2}, {3, -1}};
+    for (int y = 0; y < img.rows; ++y)
+        for (int x = 0; x < img.cols; ++x) {
+            if (y < 4 || x < 4 || y >= img.rows - 4 || x >= img.cols - 4) {
+                ASSERT_EQ(r.at<int16_t>(y, x), 0) << x << "," << y;
+                continue;
+            }
+            double I[16], ring = 0;
+            for (int n = 0; n < 16; ++n) {
+                I[n] = img.at<uint8_t>(y + d[n][1], x + d[n][0]);
+                ring += I[n];
+            }
+            double sr = 0, dr = 0;
+            for (int n = 0; n < 4; ++n)
+                sr += std::fabs(I[n] + I[n + 8] - I[n + 4] - I[n + 12]);
+            for (int n = 0; n < 8; ++n)
+                dr += std::fabs(I[n] - I[n + 8]);
+            const double local =
+                (img.at<uint8_t>(y, x) + img.at<uint8_t>(y, x - 1) + img.at<uint8_t>(y, x + 1) +
+                 img.at<uint8_t>(y - 1, x) + img.at<uint8_t>(y + 1, x)) /
+                5.0;
+            const double R = sr - dr - 16 * std::fabs(ring / 16 - local);
+            ASSERT_NEAR(r.at<int16_t>(y, x), 5 * R, 1e-6) << x << "," << y;
+        }
+}
+
+TEST(XCornerSmallRing, ParamsAndScale) {
+    XCornerParams p;
+    p.ring_radius_px = 3;  // with the default refine radius 4: rejected
+    EXPECT_FALSE(validate_xcorner_params(p).ok());
+    const Status st = validate_xcorner_params(p);
+    EXPECT_NE(st.error().message.find("2..3"), std::string::npos) << st.error().message;
+    for (int refine : {2, 3}) {
+        p.refine_radius_px = refine;
+        EXPECT_TRUE(validate_xcorner_params(p).ok()) << refine;
+    }
+    for (int refine : {1, 4, 6, 7}) {
+        p.refine_radius_px = refine;
+        EXPECT_FALSE(validate_xcorner_params(p).ok()) << refine;
+    }
+    for (int ring : {5, 10})
+        for (int refine = 2; refine <= 6; ++refine) {
+            XCornerParams q;
+            q.ring_radius_px = ring;
+            q.refine_radius_px = refine;
+            EXPECT_TRUE(validate_xcorner_params(q).ok()) << ring << " " << refine;
+        }
+    for (int ring : {0, 2, 4, 6, 7}) {
+        XCornerParams q;
+        q.ring_radius_px = ring;
+        q.refine_radius_px = 3;
+        EXPECT_FALSE(validate_xcorner_params(q).ok()) << ring;
+        cv::Mat r;
+        EXPECT_FALSE(xcorner_response_map(cv::Mat(40, 40, CV_8UC1, cv::Scalar(0)), ring, r).ok());
+    }
+    std::vector<XCorner> det;
+    EXPECT_FALSE(detect_xcorners(cv::Mat(100, 100, CV_8UC1, cv::Scalar(0)), p, det).ok());
+
+    const XCornerParams s3 = xcorner_params_for_ring_radius(3);
+    EXPECT_EQ(s3.ring_radius_px, 3);
+    EXPECT_EQ(s3.refine_radius_px, 3);
+    EXPECT_EQ(s3.nms_radius_px, 2);
+    EXPECT_EQ(s3.min_response, 450);
+    EXPECT_TRUE(validate_xcorner_params(s3).ok());
+    XCornerParams base;
+    base.refine_radius_px = 2;
+    base.nms_radius_px = 1;
+    const XCornerParams t3 = xcorner_params_for_ring_radius(3, base);
+    EXPECT_EQ(t3.refine_radius_px, 2);
+    EXPECT_EQ(t3.nms_radius_px, 1);
+    const XCornerParams s5 = xcorner_params_for_ring_radius(5);
+    EXPECT_EQ(s5.refine_radius_px, XCornerParams{}.refine_radius_px);
+    EXPECT_EQ(s5.min_response, XCornerParams{}.min_response);
+    EXPECT_EQ(xcorner_params_for_ring_radius(10).ring_radius_px, 10);
+
+    EXPECT_EQ(xcorner_ring_radius_for_square_px(6.f), 3);
+    EXPECT_EQ(xcorner_ring_radius_for_square_px(9.9f), 3);
+    EXPECT_EQ(xcorner_ring_radius_for_square_px(10.f), 5);
+    EXPECT_EQ(xcorner_ring_radius_for_square_px(25.f), 5);
+    EXPECT_EQ(xcorner_ring_radius_for_square_px(std::nanf("")), 5);
+}
+
+// Radius 3 fires on none of the clutter's edges, T-, Y- and L-junctions, discs, thin-line cross,
+// stripes or smooth blobs. The one place it does fire is the text block (top left, 320 x 160 px):
+// letters' stroke gaps (between the dot and the stem of a 'j', inside a 'k') are X-like at a
+// 3-5 px scale, as large as the squares the ring is for. Measured: 4-6 per image (seeds 11, 12,
+// 13, 31); radius 5 and 10 see none. The tracker refines only near predicted lattice corners.
+TEST(XCornerSmallRing, NoFalsePositivesOnClutterOutsideText) {
+    const cv::Rect text(0, 0, 320, 160);
+    for (uint64_t seed : {11u, 12u, 13u, 31u}) {
+        const cv::Mat img = clutter_image(seed);
+        const XCornerParams p = xcorner_params_for_ring_radius(3);
+        std::vector<XCorner> det;
+        ASSERT_TRUE(detect_xcorners(img, p, det).ok());
+        int in_text = 0;
+        for (const XCorner& c : det) {
+            const bool t = text.contains(
+                cv::Point(static_cast<int>(c.position_px.x), static_cast<int>(c.position_px.y)));
+            in_text += t ? 1 : 0;
+            EXPECT_TRUE(t) << "seed " << seed << ": at " << c.position_px << " response "
+                           << c.response;
+        }
+        std::printf("clutter seed %d radius 3: %zu detections, %d of them in the text\n",
+                    static_cast<int>(seed), det.size(), in_text);
+        EXPECT_LE(in_text, 8);
+    }
+}
+
+// The sparse response finds what the dense one does: everything on a board; on clutter, the same
+// outside the text block, and inside it a subset (an isolated one-row spike between letters, 499
+// with 19 and -1075 above and below, is seen only densely: not a corner, and rejected by neither).
+TEST(XCornerSmallRing, SparseResponseMatchesDense) {
+    const cv::Mat fore = golden_foreshortened_input();
+    const cv::Mat clutter = clutter_image(31);
+    const cv::Mat clutter2 = clutter_image(11);
+    const cv::Rect text(0, 0, 320, 160);
+    for (const cv::Mat* img : {&fore, &clutter, &clutter2}) {
+        XCornerParams p = xcorner_params_for_ring_radius(3);
+        std::vector<XCorner> sparse_all, dense_all;
+        ASSERT_TRUE(detect_xcorners(*img, p, sparse_all).ok());
+        p.dense_response = true;
+        ASSERT_TRUE(detect_xcorners(*img, p, dense_all).ok());
+        std::vector<XCorner> sparse, dense;
+        auto in_text = [&](const XCorner& c) {
+            return img != &fore && text.contains(cv::Point(static_cast<int>(c.position_px.x),
+                                                           static_cast<int>(c.position_px.y)));
+        };
+        for (const XCorner& c : sparse_all) {
+            if (!in_text(c)) {
+                sparse.push_back(c);
+                continue;
+            }
+            bool in_dense = false;
+            for (const XCorner& d : dense_all)
+                in_dense |= d.x_q8 == c.x_q8 && d.y_q8 == c.y_q8 && d.response == c.response;
+            EXPECT_TRUE(in_dense) << c.position_px;
+        }
+        for (const XCorner& c : dense_all)
+            if (!in_text(c))
+                dense.push_back(c);
+        ASSERT_EQ(sparse.size(), dense.size());
+        for (size_t i = 0; i < sparse.size(); ++i) {
+            EXPECT_EQ(sparse[i].x_q8, dense[i].x_q8);
+            EXPECT_EQ(sparse[i].y_q8, dense[i].y_q8);
+            EXPECT_EQ(sparse[i].response, dense[i].response);
+        }
+        if (img == &fore) {
+            EXPECT_EQ(sparse_all.size(), dense_all.size());
+            EXPECT_GT(sparse.size(), 200u);
+        }
+    }
+}
 }  // namespace
 }  // namespace skincap::core

@@ -262,5 +262,167 @@ TEST(XCorner, OpenCvSampleImages) {
     EXPECT_LE(extra_total, 10);
 }
 
+// ---------------------------------------------------------------------------------------------
+// Foreshortened squares (grazing views): short_px x long_px, several rotations and sub-pixel
+// offsets, anti-aliased (16 x 16 supersampling), Gaussian blur 0.7 px, noise sigma 2.
+struct ForeStats {
+    int truth = 0, found = 0, false_pos = 0;
+    double sum_sq = 0;
+    int r_truth = 0, r_found = 0;  // refine_xcorners from predictions +-1.5 px, search 2
+    double r_sum_sq = 0;
+    double rate() const { return truth ? static_cast<double>(found) / truth : 0; }
+    double rmse() const { return found ? std::sqrt(sum_sq / found) : 0; }
+    double r_rate() const { return r_truth ? static_cast<double>(r_found) / r_truth : 0; }
+    double r_rmse() const { return r_found ? std::sqrt(r_sum_sq / r_found) : 0; }
+};
+
+struct ForeImage {
+    cv::Mat img;
+    Truth truth;
+};
+
+std::vector<ForeImage> foreshortened_images(double short_px, double long_px,
+                                            const std::vector<double>& rots, double skew = 0,
+                                            double blur = 0.7, double contrast = 190) {
+    const cv::Size size(320, 240);
+    const double offs[][2] = {{0, 0}, {0.25, 0.5}, {0.625, 0.125}};
+    std::vector<ForeImage> out;
+    uint64_t seed = 500 + static_cast<uint64_t>(short_px * 16);
+    for (double rot : rots)
+        for (const auto& o : offs) {
+            const Board b = foreshortened_board(size, short_px, long_px, rot, o[0], o[1], skew);
+            Board bc = b;
+            bc.dark = 125 - contrast / 2;
+            bc.light = 125 + contrast / 2;
+            ForeImage fi;
+            fi.img = finish(render_board(size, bc, 16), blur, 2.0, seed++);
+            fi.truth = interior_corners(b, size, 16);
+            out.push_back(fi);
+        }
+    return out;
+}
+
+ForeStats measure(const std::vector<ForeImage>& images, const XCornerParams& p) {
+    ForeStats st;
+    uint64_t s = 17;
+    for (const ForeImage& fi : images) {
+        std::vector<XCorner> det;
+        EXPECT_TRUE(detect_xcorners(fi.img, p, det).ok());
+        const Score sc = score(fi.truth, det, 1.5);
+        st.truth += sc.truth;
+        st.found += sc.found;
+        st.false_pos += sc.false_pos;
+        for (size_t k = 0; k < fi.truth.corners.size(); ++k)
+            if (sc.match[k] >= 0) {
+                const cv::Point2d d =
+                    cv::Point2d(det[sc.match[k]].position_px) - fi.truth.corners[k];
+                st.sum_sq += d.dot(d);
+            }
+        std::vector<cv::Point2f> pred;
+        for (const cv::Point2d& q : fi.truth.corners)
+            pred.emplace_back(static_cast<float>(q.x + 3 * uniform01(s) - 1.5),
+                              static_cast<float>(q.y + 3 * uniform01(s) - 1.5));
+        std::vector<XCornerFix> fx;
+        EXPECT_TRUE(refine_xcorners(fi.img, pred, 2, fx, p).ok());
+        for (size_t k = 0; k < fx.size(); ++k) {
+            ++st.r_truth;
+            if (!fx[k].found)
+                continue;
+            const cv::Point2d d = cv::Point2d(fx[k].corner.position_px) - fi.truth.corners[k];
+            if (d.dot(d) < 1.5 * 1.5) {
+                ++st.r_found;
+                st.r_sum_sq += d.dot(d);
+            }
+        }
+    }
+    return st;
+}
+
+void print_stats(const char* what, const ForeStats& st) {
+    std::printf(
+        "    %-7s detect %6.2f%% (%4d/%4d) RMSE %.4f px, false+ %d | refine %6.2f%% RMSE %.4f px\n",
+        what, 100 * st.rate(), st.found, st.truth, st.rmse(), st.false_pos, 100 * st.r_rate(),
+        st.r_rmse());
+}
+
+double width_of(double short_px, double skew) {
+    return square_width_px(foreshortened_board(cv::Size(320, 240), short_px, 24, 0, 0, 0, skew), 3,
+                           3);
+}
+
+// Ring radius 3 on squares foreshortened to 8, 10 and 12 px (x 24 px), as rectangles (skew 0) and
+// parallelograms (skew 30: widths 9.1, 11.2, 13.3 px, sector angles down to ~50 deg), six
+// rotations, three sub-pixel offsets. Measured (x86-64): radius 3 detects 98.9-100% with RMSE
+// 0.016-0.023 px, no false positives; radius 5 detects 100% here too (RMSE 0.013-0.017 px): the
+// 8-12 px regime is not where radius 5 breaks on these clean synthetic boards. It breaks below
+// ~7.5 px (6 and 7 px squares below: 0-27% for radius 5, 93-100% for radius 3).
+TEST(XCornerForeshortened, SmallRingOnGrazingSquares) {
+    const std::vector<double> rots = {0, 20, 45, 70, 105, 135};
+    const XCornerParams p3 = xcorner_params_for_ring_radius(3);
+    const XCornerParams p5;
+    for (double skew : {0.0, 30.0}) {
+        for (double sh : {6.0, 7.0, 8.0, 10.0, 12.0}) {
+            const auto images = foreshortened_images(sh, 24, rots, skew);
+            const ForeStats s3 = measure(images, p3);
+            const ForeStats s5 = measure(images, p5);
+            std::printf("squares %.0f x 24 px, skew %.0f deg (width %.1f px):\n", sh, skew,
+                        width_of(sh, skew));
+            print_stats("ring 3", s3);
+            print_stats("ring 5", s5);
+            EXPECT_EQ(s3.false_pos, 0);
+            if (sh >= 8) {
+                EXPECT_GE(s3.rate(), 0.97) << sh << " skew " << skew;
+                EXPECT_GE(s3.r_rate(), 0.98) << sh << " skew " << skew;
+                EXPECT_LE(s3.rmse(), 0.05) << sh << " skew " << skew;
+                EXPECT_LE(s3.r_rmse(), 0.05) << sh << " skew " << skew;
+            } else {  // the reason for the small ring
+                EXPECT_GE(s3.rate(), 0.90) << sh << " skew " << skew;
+                EXPECT_LE(s3.rmse(), 0.08) << sh << " skew " << skew;
+                EXPECT_LT(s5.rate(), 0.5) << sh << " skew " << skew;
+            }
+        }
+    }
+}
+
+// Where to switch (kXCornerSmallRingBelowPx): radius 5's detection rate against the squares'
+// width, clean (blur 0.7, contrast 190) and poor (blur 1.4, contrast 80, skew 30), and both radii's
+// RMSE. Measured (x86-64): radius 5 holds >= 95% from a width of 8 px (clean) or 9.1 px (poor,
+// exactly 95.0% there), and falls to 0-27% at 7 px; radius 3's RMSE is 0.002-0.01 px worse than
+// radius 5's at every width where radius 5 works (its symmetry window is 3 px instead of 4), and
+// under poor conditions it also detects less (95.5% at 11 px against 100%). So radius 3 only
+// below radius 5's cliff, with a margin: 10 px.
+TEST(XCornerForeshortened, RingRadiusThreshold) {
+    const std::vector<double> rots = {0, 45, 105};
+    struct Cond {
+        double blur, contrast, skew;
+    };
+    const XCornerParams p3 = xcorner_params_for_ring_radius(3);
+    const XCornerParams p5;
+    for (const Cond c : {Cond{0.7, 190, 0}, Cond{0.7, 190, 30}, Cond{1.4, 80, 30}}) {
+        std::printf("blur %.1f contrast %.0f skew %.0f:\n", c.blur, c.contrast, c.skew);
+        for (double sh : {7.0, 8.0, 9.0, 10.0, 12.0, 14.0}) {
+            const double width = width_of(sh, c.skew);
+            const auto images = foreshortened_images(sh, 24, rots, c.skew, c.blur, c.contrast);
+            const ForeStats s3 = measure(images, p3);
+            const ForeStats s5 = measure(images, p5);
+            std::printf(
+                "  width %5.2f px: ring 5 %6.2f%% RMSE %.4f | ring 3 %6.2f%% RMSE %.4f | pick %d\n",
+                width, 100 * s5.rate(), s5.rmse(), 100 * s3.rate(), s3.rmse(),
+                xcorner_ring_radius_for_square_px(static_cast<float>(width)));
+            if (width >= kXCornerSmallRingBelowPx) {
+                EXPECT_GE(s5.rate(), 0.95) << "width " << width;
+                EXPECT_EQ(xcorner_ring_radius_for_square_px(static_cast<float>(width)), 5);
+            } else {
+                EXPECT_EQ(xcorner_ring_radius_for_square_px(static_cast<float>(width)), 3);
+            }
+            if (width < 7.5) {
+                EXPECT_LT(s5.rate(), 0.95) << "width " << width;
+            }
+            if (s5.rate() >= 0.95) {  // where both work, radius 5 is the more precise
+                EXPECT_LE(s5.rmse(), s3.rmse() + 0.002) << "width " << width;
+            }
+        }
+    }
+}
 }  // namespace
 }  // namespace skincap::core

@@ -253,4 +253,41 @@ inline cv::Mat clutter_image(uint64_t seed) {
     return finish(f, 0.8, 2.0, seed + 1);
 }
 
+// ---------------------------------------------------------------------------------------------
+// A board foreshortened by an affine map, as on a surface seen at a grazing angle: squares of
+// long_px turned by skew_deg in the surface, compressed to short_px / long_px along the image's
+// x axis (the grazing direction), the whole turned by rot_deg in the image, the board's centre at
+// the image centre plus (dx, dy). skew 0: short_px x long_px rectangles; otherwise
+// parallelograms, narrower and sharper-angled the larger the skew (up to 45 deg).
+inline Board foreshortened_board(cv::Size size, double short_px, double long_px, double rot_deg,
+                                 double dx, double dy, double skew_deg = 0) {
+    Board b;
+    const cv::Matx22d sk(std::cos(skew_deg * CV_PI / 180), -std::sin(skew_deg * CV_PI / 180),
+                         std::sin(skew_deg * CV_PI / 180), std::cos(skew_deg * CV_PI / 180));
+    const cv::Matx22d ro(std::cos(rot_deg * CV_PI / 180), -std::sin(rot_deg * CV_PI / 180),
+                         std::sin(rot_deg * CV_PI / 180), std::cos(rot_deg * CV_PI / 180));
+    const cv::Matx22d A = ro * cv::Matx22d(short_px, 0, 0, long_px) * sk;
+    // Enough squares to cover the image whatever the angles.
+    const double diag = std::hypot(size.width, size.height);
+    const double su = std::hypot(A(0, 0), A(1, 0)), sv = std::hypot(A(0, 1), A(1, 1));
+    const double sin_uv =
+        std::fabs(A(0, 0) * A(1, 1) - A(0, 1) * A(1, 0)) / (su * sv);  // sine between u and v
+    b.nx = static_cast<int>(std::ceil(1.2 * diag / (su * sin_uv))) + 2;
+    b.ny = static_cast<int>(std::ceil(1.2 * diag / (sv * sin_uv))) + 2;
+    const double cx = (size.width - 1) / 2.0 + dx, cy = (size.height - 1) / 2.0 + dy;
+    const cv::Vec2d t = cv::Vec2d(cx, cy) - A * cv::Vec2d(b.nx / 2.0, b.ny / 2.0);
+    b.H = cv::Matx33d(A(0, 0), A(0, 1), t[0], A(1, 0), A(1, 1), t[1], 0, 0, 1);
+    return b;
+}
+
+// The narrowest width of a square of b (at board point (u, v)) in the image: its area over its
+// longest side, the distance between its two farthest-apart parallel sides' ... i.e. the smaller
+// of the two distances between opposite sides [px].
+inline double square_width_px(const Board& b, double u, double v) {
+    const cv::Point2d o = apply(b.H, u, v), pu = apply(b.H, u + 1, v) - o,
+                      pv = apply(b.H, u, v + 1) - o;
+    const double area = std::fabs(pu.x * pv.y - pu.y * pv.x);
+    return area / std::max(std::hypot(pu.x, pu.y), std::hypot(pv.x, pv.y));
+}
+
 }  // namespace skincap::core::xtest

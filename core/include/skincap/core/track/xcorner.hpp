@@ -3,7 +3,8 @@
 //
 // 1. Response: the ChESS ring response of Bennett & Lasenby, "ChESS - Quick and robust detection
 // of chess-board features" (CVIU 118, 2014): 16 samples I_0..I_15 on a ring of radius 5 px (or
-// 10 px for large squares / heavy blur) around every pixel,
+// 10 px for large squares / heavy blur, 3 px for squares foreshortened to under 10 px across)
+// around every pixel,
 //   SR = sum_{n=0..3} |I_n + I_{n+8} - I_{n+4} - I_{n+12}|,  DR = sum_{n=0..7} |I_n - I_{n+8}|,
 //   MR = |mean(ring) - mean(centre and its 4 neighbours)|,   R = SR - DR - 16 MR  (the paper's).
 // To stay exact in integers (the 5-pixel mean has a 1/5) we report five times the paper's R:
@@ -17,13 +18,28 @@
 // 5x5 binomial, with c on the half-pixel grid so that c +- d are pixels (no interpolation; exact
 // int64 sums), then one secant step between neighbouring half-pixel centres. The gradient tensor
 // must have two directions (edges have one) and the residual must be small (T-junctions, blobs).
-// 3. Ring checks around the refined point (three rings at 3/5, 1 and 7/5 of the radius, sampled
-// bilinearly in 1/256 px): exactly four sign changes on each (rejects edges, blobs, T- and
-// L-junctions); two bright and two dark sectors, each pair alike, apart by a minimum contrast;
-// the inner and outer rings repeating the ring (an X is constant along rays: rejects smooth blob
-// saddles, the saddle-like gaps between letters and strokes); straight boundaries through the
-// point (opposite crossings half a turn apart, the same directions on all three rings). The outer
-// ring needs squares of ~11 px (radius 5) or ~22 px (radius 10) and more across.
+// 3. Ring checks around the refined point (three rings at 3/5, 1 and 7/5 of the radius; for radius
+// 3 at 2, 3 and 4.2 px; sampled bilinearly in 1/256 px): exactly four sign changes on each (rejects
+// edges, blobs, T- and L-junctions); two bright and two dark sectors, each pair alike, apart by a
+// minimum contrast; the inner and outer rings repeating the ring (an X is constant along rays:
+// rejects smooth blob saddles, the saddle-like gaps between letters and strokes); straight
+// boundaries through the point (opposite crossings half a turn apart, the same directions on all
+// three rings). Every ray from a corner stays in its square for at least the square's narrowest
+// width (the smaller distance between opposite sides), so the outer ring plus the blur must fit in
+// that width: radius 5 (outer ring 7 px) detects all from 8 px (rectangles) or 9 px (30-deg
+// parallelograms) at blur sigma 0.7 and breaks below (0-30% at 7-8 px); radius 10 (14 px) needs ~22
+// px. Radius 3 (grazing views: 60-75 deg between normal and line of sight squeeze a suit's squares
+// to 6-12 px one way): the ring is the FAST-16 circle (radii 3..3.16, the 16 pixels of radius 5's
+// inner ring); its inner and outer rings are not whole pixels but that circle's directions at 2
+// and 4.2 px in 1/256 px, sampled bilinearly like the rest (3/5 of 3 = 1.8 px lies inside the
+// blur of the centre's edges and lost sharp-angled corners in tests; 4.2 px plus the blur fits in
+// 6 px squares; an outer ring at 5 px rejects more text but loses sharp-angled 6 px squares). Its
+// symmetry window is at most 3 px (refine_radius_px 2..3: no wider than the ring; one of 4 reaches
+// the next corners of 8 px squares, where a curved suit is no longer symmetric), so it is
+// ~0.002-0.01 px less precise than radius 5 wherever radius 5 works; hence
+// xcorner_ring_radius_for_square_px. Measured on synthetic 6-12 x 24 px squares (blur 0.7, noise
+// 2): 96-100% detected, RMSE 0.018-0.029 px. It fires on no edge, T-, Y- or L-junction, disc or
+// blob of the test clutter, but on a few gaps between letters of text (X-like at 3-5 px).
 //
 // Bit-identical: every stage is integer but the 2x2 solves of step 2, a few IEEE double + - * /
 // in source order (correctly rounded; the build has -ffp-contract=off; no library maths, no
@@ -50,14 +66,17 @@ inline constexpr int32_t kXCornerPosScale = 1 << kXCornerPosBits;
 inline constexpr int32_t kBinaryAngleTurn = 65536;
 
 struct XCornerParams {
-    int ring_radius_px = 5;  // 5 (squares >= ~11 px, blur sigma <= ~2 px) or 10 (larger, blurrier)
+    // 5 (squares >= ~8-10 px across, blur sigma <= ~2 px), 10 (larger, blurrier) or 3 (squares
+    // under 10 px across; refine_radius_px <= 3; see xcorner_params_for_ring_radius).
+    int ring_radius_px = 5;
     // Peaks need response >= max(min_response, relative_threshold_permille / 1000 * strongest peak
     // of the image). Response units: 5 x ChESS R (see above); 40 per grey level of corner contrast.
     int32_t min_response = 600;
     int32_t relative_threshold_permille = 0;  // 0: absolute threshold only
     int nms_radius_px = 3;                    // a peak is the maximum of its (2n+1)^2 window
     // false: the response on every other row, and on the rows between only next to 16-pixel
-    // blocks reaching a third of min_response (about half the work); true: every pixel.
+    // blocks reaching a third of min_response (an eighth for ring radius 3, whose peaks are
+    // narrower; about half the work); true: every pixel.
     bool dense_response = false;
 
     // Ring checks (sector contrast in grey levels; the rest per mille).
@@ -74,13 +93,33 @@ struct XCornerParams {
     int32_t max_inner_bend = 2367;
     int32_t max_outer_bend = 2003;
     int32_t max_inner_outer_bend = 2731;
-    int refine_radius_px = 4;              // symmetry window radius, 2..6 [px]
+    int refine_radius_px = 4;              // symmetry window radius, 2..6 (ring 3: 2..3) [px]
     int32_t min_isotropy_permille = 60;    // 4 det/trace^2 of the gradient tensor (edges: 0)
     int32_t max_asymmetry_permille = 300;  // residual over energy of the symmetric fit
 };
 
-// Checks a parameter set (radius 5 or 10, ranges). detect/refine return its error too.
+// Checks a parameter set (radius 3, 5 or 10, ranges). detect/refine return its error too.
 Status validate_xcorner_params(const XCornerParams& params);
+
+// base at ring radius 3, 5 or 10, with what that radius needs: for 3, refine_radius_px at most 3,
+// nms_radius_px at most 2 (the response of a sharp-angled corner's neighbours can out-peak it in a
+// 7 x 7 window) and 3/4 of base's min_response (blur takes more off a ring 3 px from the edges:
+// at blur 1.4, contrast 80, 8-10 px squares: 82-95% detected become 96-100%); the rest as in base.
+XCornerParams xcorner_params_for_ring_radius(int ring_radius_px,
+                                             const XCornerParams& base = XCornerParams{});
+
+// Squares narrower than this in the image use ring radius 3. Measured (test_xcorner_heavy,
+// RingRadiusThreshold; rectangles and 30-deg-skewed parallelograms; blur 0.7 / contrast 190 and
+// blur 1.4 / contrast 80): radius 5 detects >= 99.7% from 10 px up but only 95.0% at 9.1 px
+// (poor) and 0-27% at 7-8 px; radius 3 is less precise than radius 5 wherever radius 5 works
+// (0.0183 against 0.0166 px at 9 px) and detects less above 10 px under the poor conditions
+// (98.8% against 99.7% at 10.2 px), more below (96.1% against 95.0% at 9.1 px).
+inline constexpr float kXCornerSmallRingBelowPx = 10.0f;
+
+// The ring radius for squares whose narrowest width in the image (the smaller distance between
+// opposite sides; a rectangle's short side) is short_side_px: 3 below kXCornerSmallRingBelowPx,
+// else 5 (also for NaN).
+int xcorner_ring_radius_for_square_px(float short_side_px);
 
 struct XCorner {
     cv::Point2f position_px;  // = (x_q8, y_q8) / 256, exactly
@@ -128,8 +167,8 @@ struct XCornerWorkspace {
 };
 
 // Full-image detection. gray8: CV_8UC1 (any step). out is cleared and filled in raster order of the
-// integer peaks; peaks closer than max(refine_radius_px + 8, 11 or 18 for ring radius 5 or 10) to
-// the border are not reported.
+// integer peaks; peaks closer than max(refine_radius_px + 8, 9, 11 or 18 for ring radius 3, 5 or
+// 10) to the border are not reported.
 Status detect_xcorners(const cv::Mat& gray8, const XCornerParams& params, std::vector<XCorner>& out,
                        XCornerWorkspace& ws);
 Status detect_xcorners(const cv::Mat& gray8, const XCornerParams& params,
@@ -142,8 +181,8 @@ Status refine_xcorners(const cv::Mat& gray8, const std::vector<cv::Point2f>& pre
                        int search_radius_px, std::vector<XCornerFix>& out,
                        const XCornerParams& params = XCornerParams{});
 
-// The dense response (CV_16SC1, same size; 0 within ring_radius_px + 1 of the border). For tests
-// and pictures; detection does not build it.
+// The dense response (CV_16SC1, same size; 0 within ring_radius_px + 1 of the border; ring radius
+// 3, 5 or 10). For tests and pictures; detection does not build it.
 Status xcorner_response_map(const cv::Mat& gray8, int ring_radius_px, cv::Mat& response16s);
 
 // Binary angle to radians (for display; the integer is the exact value).
