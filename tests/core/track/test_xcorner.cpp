@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <string>
 #include <type_traits>
 #include <vector>
 
@@ -334,5 +335,273 @@ TEST(XCorner, GoldenDigestBitIdentical) {
     EXPECT_EQ(h_fix, 0x22bd56f8880d7c9full);
 }
 
+// The same kind of integer-only input, foreshortened 9 x 24 px squares rotated 30 deg (the small
+// scale's regime, no clutter): radius 5 and 10 digests taken before the radius-3 ring was added
+// (outputs on existing inputs must not change), radius 3's own (the same bytes on aarch64).
+cv::Mat golden_foreshortened_input() {
+    const int W = 320, H = 240;
+    // u (the 9 px direction), v (24 px) in 1/2^20 squares per 1/8 px: board point (15.3, 5.4)
+    // at pixel (160, 120).
+    const int64_t au = 12612, bu = 7282, cu = -7090867;
+    const int64_t av = -2731, bv = 4730, cv0 = 4617190;
+    cv::Mat img(H, W, CV_8UC1);
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            int light = 0;
+            for (int j = 0; j < 4; ++j)
+                for (int i = 0; i < 4; ++i) {
+                    const int64_t sx = 8 * x + 2 * i - 3, sy = 8 * y + 2 * j - 3;
+                    const int64_t u = au * sx + bu * sy + cu, v = av * sx + bv * sy + cv0;
+                    const int64_t iu = u >> 20, iv = v >> 20;
+                    const bool on_board = iu >= 0 && iu < 30 && iv >= 0 && iv < 11;
+                    light += (!on_board || ((iu + iv) & 1) == 0) ? 1 : 0;
+                }
+            img.at<uint8_t>(y, x) = static_cast<uint8_t>(35 + (180 * light + 8) / 16);
+        }
+    cv::Mat out = img.clone();
+    uint64_t s = 4048;
+    for (int y = 1; y < H - 1; ++y)
+        for (int x = 1; x < W - 1; ++x) {
+            int acc = 0;
+            for (int j = -1; j <= 1; ++j)
+                for (int i = -1; i <= 1; ++i)
+                    acc += (2 - std::abs(i)) * (2 - std::abs(j)) * img.at<uint8_t>(y + j, x + i);
+            const int v = (acc + 8) / 16 + static_cast<int>(splitmix64(s) % 9) - 4;
+            out.at<uint8_t>(y, x) = static_cast<uint8_t>(std::clamp(v, 0, 255));
+        }
+    return out;
+}
+
+struct GoldenRun {
+    size_t detections = 0;
+    int refined = 0;
+    uint64_t h_det = 0, h_fix = 0;
+};
+
+GoldenRun golden_run(const cv::Mat& img, const XCornerParams& p) {
+    GoldenRun g;
+    std::vector<XCorner> det;
+    EXPECT_TRUE(detect_xcorners(img, p, det).ok());
+    g.detections = det.size();
+    g.h_det = fnv1a(kFnvBasis, static_cast<uint32_t>(det.size()));
+    for (const XCorner& c : det)
+        g.h_det = digest(g.h_det, c);
+    // Refinement from the detections moved by up to +-2 px (exact eighths), plus flat places.
+    std::vector<cv::Point2f> pred;
+    uint64_t s = 91;
+    for (const XCorner& c : det) {
+        const float dx = static_cast<float>(static_cast<int>(splitmix64(s) % 33) - 16) / 8.f;
+        const float dy = static_cast<float>(static_cast<int>(splitmix64(s) % 33) - 16) / 8.f;
+        pred.emplace_back(c.position_px.x + dx, c.position_px.y + dy);
+    }
+    pred.emplace_back(20.f, 20.f);
+    pred.emplace_back(300.f, 220.f);
+    std::vector<XCornerFix> fix;
+    EXPECT_TRUE(refine_xcorners(img, pred, 3, fix, p).ok());
+    g.h_fix = fnv1a(kFnvBasis, static_cast<uint32_t>(fix.size()));
+    for (const XCornerFix& f : fix) {
+        g.refined += f.found ? 1 : 0;
+        g.h_fix = fnv1a(g.h_fix, static_cast<uint8_t>(f.found));
+        g.h_fix = fnv1a(g.h_fix, static_cast<uint8_t>(f.reason));
+        g.h_fix = digest(g.h_fix, f.corner);
+    }
+    return g;
+}
+
+TEST(XCorner, GoldenDigestForeshortened) {
+    const cv::Mat img = golden_foreshortened_input();
+    uint64_t h_in = kFnvBasis;
+    for (int y = 0; y < img.rows; ++y)
+        h_in = fnv1a(h_in, img.ptr<uint8_t>(y), static_cast<size_t>(img.cols));
+    std::printf("golden foreshortened: input %016llx\n", static_cast<unsigned long long>(h_in));
+    EXPECT_EQ(h_in, 0x3a91432471646175ull);
+    struct Case {
+        int ring, refine;
+        uint64_t h_det, h_fix;
+    };
+    const Case cases[] = {{5, 4, 0x6dffdf5dd9a12116ull, 0x3ffd68ff48aaeeb8ull},
+                          {5, 2, 0x386dc103cb72363cull, 0xbfb7b2921f6dba44ull},
+                          {10, 4, 0x4d25767f9dce13f5ull, 0x79e48d1640a72d7cull},
+                          {3, 3, 0xbb04b18ddfc39d10ull, 0xfbf604aa4e54a89dull},
+                          {3, 2, 0x602efff121df3883ull, 0xf0f779496c9ff0a0ull}};
+    for (const Case& c : cases) {
+        XCornerParams p;
+        p.ring_radius_px = c.ring;
+        p.refine_radius_px = c.refine;
+        const GoldenRun g = golden_run(img, p);
+        std::printf("  ring %d refine %d: %zu detections %016llx, %d of %zu refined %016llx\n",
+                    c.ring, c.refine, g.detections, static_cast<unsigned long long>(g.h_det),
+                    g.refined, g.detections + 2, static_cast<unsigned long long>(g.h_fix));
+        EXPECT_EQ(g.h_det, c.h_det) << "ring " << c.ring << " refine " << c.refine;
+        EXPECT_EQ(g.h_fix, c.h_fix) << "ring " << c.ring << " refine " << c.refine;
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The small ring (radius 3, for squares foreshortened to under 10 px across; accuracy on such
+// squares in test_xcorner_heavy.cpp).
+
+TEST(XCornerSmallRing, ResponseIsChessFormula) {
+    cv::Mat img(40, 50, CV_8UC1);
+    uint64_t s = 9;
+    for (int y = 0; y < img.rows; ++y)
+        for (int x = 0; x < img.cols; ++x)
+            img.at<uint8_t>(y, x) = static_cast<uint8_t>(splitmix64(s) & 255);
+    cv::Mat r;
+    ASSERT_TRUE(xcorner_response_map(img, 3, r).ok());
+    const int d[16][2] = {{3, 0},  {3, 1},  {2, 2},  {1, 3},   {0, 3},   {-1, 3},
+                          {-2, 2}, {-3, 1}, {-3, 0}, {-3, -1}, {-2, -2}, {-1, -3},
+                          {0, -3}, {1, -3}, {2, -2}, {3, -1}};
+    for (int y = 0; y < img.rows; ++y)
+        for (int x = 0; x < img.cols; ++x) {
+            if (y < 4 || x < 4 || y >= img.rows - 4 || x >= img.cols - 4) {
+                ASSERT_EQ(r.at<int16_t>(y, x), 0) << x << "," << y;
+                continue;
+            }
+            double I[16], ring = 0;
+            for (int n = 0; n < 16; ++n) {
+                I[n] = img.at<uint8_t>(y + d[n][1], x + d[n][0]);
+                ring += I[n];
+            }
+            double sr = 0, dr = 0;
+            for (int n = 0; n < 4; ++n)
+                sr += std::fabs(I[n] + I[n + 8] - I[n + 4] - I[n + 12]);
+            for (int n = 0; n < 8; ++n)
+                dr += std::fabs(I[n] - I[n + 8]);
+            const double local =
+                (img.at<uint8_t>(y, x) + img.at<uint8_t>(y, x - 1) + img.at<uint8_t>(y, x + 1) +
+                 img.at<uint8_t>(y - 1, x) + img.at<uint8_t>(y + 1, x)) /
+                5.0;
+            const double R = sr - dr - 16 * std::fabs(ring / 16 - local);
+            ASSERT_NEAR(r.at<int16_t>(y, x), 5 * R, 1e-6) << x << "," << y;
+        }
+}
+
+TEST(XCornerSmallRing, ParamsAndScale) {
+    XCornerParams p;
+    p.ring_radius_px = 3;  // with the default refine radius 4: rejected
+    EXPECT_FALSE(validate_xcorner_params(p).ok());
+    const Status st = validate_xcorner_params(p);
+    EXPECT_NE(st.error().message.find("2..3"), std::string::npos) << st.error().message;
+    for (int refine : {2, 3}) {
+        p.refine_radius_px = refine;
+        EXPECT_TRUE(validate_xcorner_params(p).ok()) << refine;
+    }
+    for (int refine : {1, 4, 6, 7}) {
+        p.refine_radius_px = refine;
+        EXPECT_FALSE(validate_xcorner_params(p).ok()) << refine;
+    }
+    for (int ring : {5, 10})
+        for (int refine = 2; refine <= 6; ++refine) {
+            XCornerParams q;
+            q.ring_radius_px = ring;
+            q.refine_radius_px = refine;
+            EXPECT_TRUE(validate_xcorner_params(q).ok()) << ring << " " << refine;
+        }
+    for (int ring : {0, 2, 4, 6, 7}) {
+        XCornerParams q;
+        q.ring_radius_px = ring;
+        q.refine_radius_px = 3;
+        EXPECT_FALSE(validate_xcorner_params(q).ok()) << ring;
+        cv::Mat r;
+        EXPECT_FALSE(xcorner_response_map(cv::Mat(40, 40, CV_8UC1, cv::Scalar(0)), ring, r).ok());
+    }
+    std::vector<XCorner> det;
+    EXPECT_FALSE(detect_xcorners(cv::Mat(100, 100, CV_8UC1, cv::Scalar(0)), p, det).ok());
+
+    const XCornerParams s3 = xcorner_params_for_ring_radius(3);
+    EXPECT_EQ(s3.ring_radius_px, 3);
+    EXPECT_EQ(s3.refine_radius_px, 3);
+    EXPECT_EQ(s3.nms_radius_px, 2);
+    EXPECT_EQ(s3.min_response, 450);
+    EXPECT_TRUE(validate_xcorner_params(s3).ok());
+    XCornerParams base;
+    base.refine_radius_px = 2;
+    base.nms_radius_px = 1;
+    const XCornerParams t3 = xcorner_params_for_ring_radius(3, base);
+    EXPECT_EQ(t3.refine_radius_px, 2);
+    EXPECT_EQ(t3.nms_radius_px, 1);
+    const XCornerParams s5 = xcorner_params_for_ring_radius(5);
+    EXPECT_EQ(s5.refine_radius_px, XCornerParams{}.refine_radius_px);
+    EXPECT_EQ(s5.min_response, XCornerParams{}.min_response);
+    EXPECT_EQ(xcorner_params_for_ring_radius(10).ring_radius_px, 10);
+
+    EXPECT_EQ(xcorner_ring_radius_for_square_px(6.f), 3);
+    EXPECT_EQ(xcorner_ring_radius_for_square_px(9.9f), 3);
+    EXPECT_EQ(xcorner_ring_radius_for_square_px(10.f), 5);
+    EXPECT_EQ(xcorner_ring_radius_for_square_px(25.f), 5);
+    EXPECT_EQ(xcorner_ring_radius_for_square_px(std::nanf("")), 5);
+}
+
+// Radius 3 fires on none of the clutter's edges, T-, Y- and L-junctions, discs, thin-line cross,
+// stripes or smooth blobs. The one place it does fire is the text block (top left, 320 x 160 px):
+// letters' stroke gaps (between the dot and the stem of a 'j', inside a 'k') are X-like at a
+// 3-5 px scale, as large as the squares the ring is for. Measured: 4-6 per image (seeds 11, 12,
+// 13, 31); radius 5 and 10 see none. The tracker refines only near predicted lattice corners.
+TEST(XCornerSmallRing, NoFalsePositivesOnClutterOutsideText) {
+    const cv::Rect text(0, 0, 320, 160);
+    for (uint64_t seed : {11u, 12u, 13u, 31u}) {
+        const cv::Mat img = clutter_image(seed);
+        const XCornerParams p = xcorner_params_for_ring_radius(3);
+        std::vector<XCorner> det;
+        ASSERT_TRUE(detect_xcorners(img, p, det).ok());
+        int in_text = 0;
+        for (const XCorner& c : det) {
+            const bool t = text.contains(
+                cv::Point(static_cast<int>(c.position_px.x), static_cast<int>(c.position_px.y)));
+            in_text += t ? 1 : 0;
+            EXPECT_TRUE(t) << "seed " << seed << ": at " << c.position_px << " response "
+                           << c.response;
+        }
+        std::printf("clutter seed %d radius 3: %zu detections, %d of them in the text\n",
+                    static_cast<int>(seed), det.size(), in_text);
+        EXPECT_LE(in_text, 8);
+    }
+}
+
+// The sparse response finds what the dense one does: everything on a board; on clutter, the same
+// outside the text block, and inside it a subset (an isolated one-row spike between letters, 499
+// with 19 and -1075 above and below, is seen only densely: not a corner, and rejected by neither).
+TEST(XCornerSmallRing, SparseResponseMatchesDense) {
+    const cv::Mat fore = golden_foreshortened_input();
+    const cv::Mat clutter = clutter_image(31);
+    const cv::Mat clutter2 = clutter_image(11);
+    const cv::Rect text(0, 0, 320, 160);
+    for (const cv::Mat* img : {&fore, &clutter, &clutter2}) {
+        XCornerParams p = xcorner_params_for_ring_radius(3);
+        std::vector<XCorner> sparse_all, dense_all;
+        ASSERT_TRUE(detect_xcorners(*img, p, sparse_all).ok());
+        p.dense_response = true;
+        ASSERT_TRUE(detect_xcorners(*img, p, dense_all).ok());
+        std::vector<XCorner> sparse, dense;
+        auto in_text = [&](const XCorner& c) {
+            return img != &fore && text.contains(cv::Point(static_cast<int>(c.position_px.x),
+                                                           static_cast<int>(c.position_px.y)));
+        };
+        for (const XCorner& c : sparse_all) {
+            if (!in_text(c)) {
+                sparse.push_back(c);
+                continue;
+            }
+            bool in_dense = false;
+            for (const XCorner& d : dense_all)
+                in_dense |= d.x_q8 == c.x_q8 && d.y_q8 == c.y_q8 && d.response == c.response;
+            EXPECT_TRUE(in_dense) << c.position_px;
+        }
+        for (const XCorner& c : dense_all)
+            if (!in_text(c))
+                dense.push_back(c);
+        ASSERT_EQ(sparse.size(), dense.size());
+        for (size_t i = 0; i < sparse.size(); ++i) {
+            EXPECT_EQ(sparse[i].x_q8, dense[i].x_q8);
+            EXPECT_EQ(sparse[i].y_q8, dense[i].y_q8);
+            EXPECT_EQ(sparse[i].response, dense[i].response);
+        }
+        if (img == &fore) {
+            EXPECT_EQ(sparse_all.size(), dense_all.size());
+            EXPECT_GT(sparse.size(), 200u);
+        }
+    }
+}
 }  // namespace
 }  // namespace skincap::core
