@@ -5,9 +5,17 @@
 # ground truth (state-0 RMSE and max error, coverage, identity errors, states 1 and 2, the
 # re-acquisition delay, learned mu/sigma next to the true square). Prints a Markdown table; the takes stay in the output folder for a look.
 #   scripts/accuracy.sh [FRAMES]        (default 240 frames: 4 s at 60 Hz)
-#   SKINCAP_ACCURACY_OUT  folder (default out/accuracy-<date>-<time>)
+#   scripts/accuracy.sh --stress [SEEDS] [FRAMES]
+#                                       (default 24 seeds, 1..SEEDS, of 120 frames): the stress
+#                                       scenario, every scene parameter drawn from the seed; one row
+#                                       per seed, a worst / mean row, then the targets missed.
+#                                       Progress on stderr.
+#   SKINCAP_ACCURACY_OUT  folder (default out/accuracy-<date>-<time>, out/accuracy-stress-... with --stress)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+if [ "${1:-}" = "--stress" ]; then
+  exec scripts/accuracy-stress.sh "${@:2}"
+fi
 frames=${1:-240}
 out=${SKINCAP_ACCURACY_OUT:-out/accuracy-$(date +%Y%m%d-%H%M%S)}
 skincap=build/host/tools/skincap

@@ -22,6 +22,7 @@ skincap_test(test_core_io_calibration SOURCES io/test_calibration.cpp LIBS skinc
 skincap_test(test_core_track_xcorner SOURCES track/test_xcorner.cpp LIBS skincap_core_track)
 skincap_test(test_core_track_rest_model SOURCES track/test_rest_model.cpp LIBS skincap_core_track skincap_core_io)
 skincap_test(test_core_sim_scene SOURCES sim/test_scene.cpp LIBS skincap_core_sim LABELS heavy)
+skincap_test(test_core_sim_stress SOURCES sim/test_stress.cpp LIBS skincap_core_sim LABELS heavy)
 skincap_test(test_core_track_xcorner_heavy SOURCES track/test_xcorner_heavy.cpp LIBS skincap_core_track LABELS heavy)
 skincap_test(test_core_track_tracker SOURCES track/test_tracker.cpp LIBS skincap_core_track skincap_core_sim LABELS heavy)
 skincap_test(test_core_track_hole_filling SOURCES track/test_hole_filling.cpp LIBS skincap_core_track skincap_core_sim LABELS heavy)

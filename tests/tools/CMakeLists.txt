@@ -8,6 +8,14 @@ add_dependencies(test_tools_calibrate skincap)
 skincap_test(test_tools_sim SOURCES test_sim.cpp LIBS skincap_core_io skincap_core_sim LABELS heavy)
 target_compile_definitions(test_tools_sim PRIVATE SKINCAP_BIN="$<TARGET_FILE:skincap>")
 add_dependencies(test_tools_sim skincap)
+# `skincap sim --scenario stress`: two seeds of 8 frames, each rendered twice, byte for byte equal.
+# It starts the built program itself: host trees only.
+if(NOT CMAKE_CROSSCOMPILING)
+  add_test(NAME sim_stress_determinism
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/sim_stress_determinism.sh $<TARGET_FILE:skincap>
+                   ${CMAKE_CURRENT_BINARY_DIR}/sim_stress_determinism 8)
+  set_tests_properties(sim_stress_determinism PROPERTIES TIMEOUT 300)
+endif()
 # Runs `skincap sim`, `reconstruct` and `score` end to end on a small simulated take.
 skincap_test(test_tools_reconstruct SOURCES test_reconstruct.cpp LIBS skincap_core_io skincap_core_sim LABELS heavy)
 target_compile_definitions(test_tools_reconstruct PRIVATE SKINCAP_BIN="$<TARGET_FILE:skincap>")

@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -71,6 +72,65 @@ hal::sim::SimBoardConfig board_config(const SimArgs& a, core::Scenario scenario)
     return c;
 }
 
+// stress.yml: the stress scenario's drawn parameters (docs/take-format.md), beside take.yml.
+void write_stress_yml(const fs::path& file, const core::StressParams& p, double roll_span_deg) {
+    std::FILE* f = std::fopen(file.c_str(), "w");
+    if (f == nullptr) {
+        throw std::runtime_error(file.string() + ": cannot write");
+    }
+    const auto pair = [&](const char* key, const std::array<double, 2>& v) {
+        std::fprintf(f, "%s: [%.9g, %.9g]\n", key, v[0], v[1]);
+    };
+    const auto vec3 = [&](const char* key, const cv::Vec3d& v) {
+        std::fprintf(f, "%s: [%.9g, %.9g, %.9g]\n", key, v[0], v[1], v[2]);
+    };
+    std::fprintf(
+        f,
+        "%%YAML:1.0\n---\n# skincap sim --scenario stress: the parameters drawn from the seed\n");
+    std::fprintf(f, "seed: %llu\n", (unsigned long long)p.seed);
+    std::fprintf(f, "square_mm: %.9g\n", p.square_mm);
+    std::fprintf(f, "image_width: %d\nimage_height: %d\n", p.image_size.width, p.image_size.height);
+    std::fprintf(f, "distance_mm: %.9g\n", p.distance_mm);
+    std::fprintf(f, "blur_sigma_px: %.9g\nnoise_sigma: %.9g\n", p.blur_sigma_px, p.noise_sigma);
+    pair("k1", p.k1);
+    pair("k2", p.k2);
+    pair("p1", p.p1);
+    pair("p2", p.p2);
+    vec3("lamp_rig_mm", p.lamp_rig_mm);
+    pair("ramp_min", p.ramp_min);
+    pair("ramp_angle_rad", p.ramp_angle_rad);
+    pair("roll_amp_deg", p.roll_amp_deg);
+    pair("roll_period_s", p.roll_period_s);
+    pair("roll_phase_rad", p.roll_phase_rad);
+    std::fprintf(f, "max_roll_deg_per_frame: %.9g\n", p.max_roll_deg_per_frame);
+    std::fprintf(f, "roll_span_deg: %.9g\n", roll_span_deg);
+    std::fprintf(f, "flex_deg: %.9g\nflex_period_s: %.9g\nflex_phase_rad: %.9g\n", p.flex_deg,
+                 p.flex_period_s, p.flex_phase_rad);
+    vec3("shift_amp_mm", p.shift_amp_mm);
+    vec3("shift_period_s", p.shift_period_s);
+    vec3("shift_phase_rad", p.shift_phase_rad);
+    std::fprintf(f, "max_shift_px_per_frame: %.9g\n", p.max_shift_px_per_frame);
+    std::fprintf(f, "occluder_start_s: %.9g\noccluder_duration_s: %.9g\n", p.occluder_start_s,
+                 p.occluder_duration_s);
+    std::fprintf(f, "occluder_depth_mm: %.9g\noccluder_y_mm: %.9g\noccluder_direction: %d\n",
+                 p.occluder_depth_mm, p.occluder_y_mm, p.occluder_direction);
+    const bool ok = std::ferror(f) == 0;
+    if (std::fclose(f) != 0 || !ok) {
+        throw std::runtime_error(file.string() + ": write failed");
+    }
+}
+
+// The roll's span (max - min) over the take's frames [deg].
+double roll_span_deg(const core::StressParams& p, int64_t frames, double fps) {
+    double lo = 0, hi = 0;
+    for (int64_t k = 0; k < frames && k < 1'000'000; ++k) {
+        const double r = core::stress_roll_deg(p, static_cast<double>(k) / fps);
+        lo = std::min(lo, r);
+        hi = std::max(hi, r);
+    }
+    return hi - lo;
+}
+
 void check(const Status& st, const std::string& what) {
     if (!st) {
         throw std::runtime_error(what + ": " + st.error().message);
@@ -93,6 +153,13 @@ int run_sim(const SimArgs& a) {
     auto writer = core::TakeWriter::create(a.out, scene->calibration(), scene->fabric());
     if (!writer) {
         throw std::runtime_error(writer.error().message);
+    }
+    const auto stress = scene->stress_params();
+    double stress_roll_span = 0;
+    if (stress) {
+        // Into the unfinished take: finish() renames the folder with it.
+        stress_roll_span = roll_span_deg(*stress, a.frames, a.fps);
+        write_stress_yml(fs::path(a.out + ".partial") / "stress.yml", *stress, stress_roll_span);
     }
 
     hal::SystemClock wall;
@@ -199,6 +266,18 @@ int run_sim(const SimArgs& a) {
         (unsigned long long)trig.missed_slots, (unsigned long long)pc.dropped_missing_left,
         (unsigned long long)pc.dropped_missing_right, (unsigned long long)pc.dropped_missing_both,
         (unsigned long long)pc.late, (unsigned long long)pc.unmatched_frames);
+    if (stress) {
+        const core::StressParams& p = *stress;
+        std::printf(
+            "  stress seed %llu: square %.2f mm, %dx%d, distance %.3f m, k1 %.3f/%.3f, blur %.2f "
+            "px, "
+            "noise %.2f, roll <= %.2f deg/frame (span %.0f deg), flex %.0f deg, shift <= %.1f "
+            "px/frame, occluder %.2f-%.2f s\n",
+            (unsigned long long)p.seed, p.square_mm, p.image_size.width, p.image_size.height,
+            p.distance_mm * 1e-3, p.k1[0], p.k1[1], p.blur_sigma_px, p.noise_sigma,
+            p.max_roll_deg_per_frame, stress_roll_span, p.flex_deg, p.max_shift_px_per_frame,
+            p.occluder_start_s, p.occluder_start_s + p.occluder_duration_s);
+    }
     return 0;
 }
 
@@ -211,7 +290,10 @@ Command register_sim(CLI::App& app) {
     for (const auto& n : core::scenario_names()) {
         names += (names.empty() ? "" : ", ") + n;
     }
-    cmd->add_option("--scenario", args->scenario, "Scene motion: " + names)
+    cmd->add_option("--scenario", args->scenario,
+                    "Scene motion: " + names +
+                        " (stress: every scene parameter drawn from --seed, listed in the take's "
+                        "stress.yml; it overrides --square-mm)")
         ->required()
         ->check(CLI::IsMember(core::scenario_names()));
     cmd->add_option("--frames", args->frames, "Trigger pulses to simulate (pairs <= frames)")
@@ -235,7 +317,8 @@ Command register_sim(CLI::App& app) {
     cmd->add_option("--fps", args->fps, "Trigger rate [Hz]")
         ->capture_default_str()
         ->check(CLI::Range(1.0, 1000.0));
-    cmd->add_option("--square-mm", args->square_mm, "Checker square at rest [mm]")
+    cmd->add_option("--square-mm", args->square_mm,
+                    "Checker square at rest [mm] (ignored by --scenario stress: drawn, 15-25 mm)")
         ->capture_default_str()
         ->check(CLI::Range(0.1, 1000.0));
     cmd->add_option("--exposure-us", args->exposure_us, "Trigger pulse width = exposure [us]")

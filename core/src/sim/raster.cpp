@@ -108,7 +108,7 @@ uint64_t noise_seed(uint64_t seed, uint64_t frame_index, int view) {
 
 void project_vertices(const Camera& cam, const std::vector<Vec3>& pos,
                       const std::vector<Vec3>* normals, const Vec3& light,
-                      std::vector<ScreenVertex>& out) {
+                      std::vector<ScreenVertex>& out, double falloff_ref_mm) {
     out.resize(pos.size());
     for (size_t i = 0; i < pos.size(); ++i) {
         double px = 0, py = 0, z = 0;
@@ -124,7 +124,14 @@ void project_vertices(const Camera& cam, const std::vector<Vec3>& pos,
             // Lambert with the lamp: falls off towards grazing angles (the lamp is beside the
             // cameras).
             const double cosine = (*normals)[i].dot((light - pos[i]).normalized());
-            s.shade = static_cast<float>(kAmbient + (1.0 - kAmbient) * std::max(0.0, cosine));
+            if (falloff_ref_mm > 0.0) {
+                const double falloff =
+                    falloff_ref_mm * falloff_ref_mm / (light - pos[i]).squaredNorm();
+                s.shade = static_cast<float>((kAmbient + (1.0 - kAmbient) * std::max(0.0, cosine)) *
+                                             falloff);
+            } else {
+                s.shade = static_cast<float>(kAmbient + (1.0 - kAmbient) * std::max(0.0, cosine));
+            }
         }
     }
 }
@@ -209,11 +216,11 @@ void render_view(const Model& m, int view, int64_t t_ns, uint64_t frame_index, c
     m.arm_positions(p, arm_pos);
     vertex_normals(arm_pos, m.arm_tris, arm_n);
     std::vector<ScreenVertex>&arm_sv = k.arm_sv, &occ_sv = k.occ_sv;
-    project_vertices(cam, arm_pos, &arm_n, m.light_left, arm_sv);
+    project_vertices(cam, arm_pos, &arm_n, m.light_left, arm_sv, m.light_ref_mm);
     if (p.occluder) {
         m.occluder_positions(p, occ_pos);
         vertex_normals(occ_pos, m.occ_tris, occ_n);
-        project_vertices(cam, occ_pos, &occ_n, m.light_left, occ_sv);
+        project_vertices(cam, occ_pos, &occ_n, m.light_left, occ_sv, m.light_ref_mm);
     }
 
     cv::Mat1f& depth = k.depth;
@@ -327,6 +334,9 @@ void render_view(const Model& m, int view, int64_t t_ns, uint64_t frame_index, c
             row[x] = static_cast<float>(255.0 * albedo * light);
         }
     }
+
+    if (!m.ramp[view].empty())
+        cv::multiply(img, m.ramp[view], img);  // the stress scenario's brightness ramp
 
     const cv::Mat1f* final_img = &img;
     if (m.config.photometric_effects && m.config.blur_sigma_px > 0.0) {

@@ -24,9 +24,10 @@ struct RasterTri {
     uint8_t material;
 };
 
+// falloff_ref_mm > 0: the light falls off as (falloff_ref_mm / distance to the lamp)^2.
 void project_vertices(const Camera& cam, const std::vector<Vec3>& pos,
                       const std::vector<Vec3>* normals, const Vec3& light,
-                      std::vector<ScreenVertex>& out);
+                      std::vector<ScreenVertex>& out, double falloff_ref_mm = 0.0);
 
 // Vertex normals: area-weighted sums of the face normals.
 void vertex_normals(const std::vector<Vec3>& pos, const std::vector<Tri>& tris,

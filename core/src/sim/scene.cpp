@@ -51,13 +51,15 @@ const char* scenario_name(Scenario s) {
             return "fast";
         case Scenario::flexion:
             return "flexion";
+        case Scenario::stress:
+            return "stress";
     }
     return "unknown";
 }
 
 std::optional<Scenario> scenario_from_name(std::string_view name) {
     for (Scenario s : {Scenario::rest, Scenario::bulge, Scenario::occlusion, Scenario::fast,
-                       Scenario::flexion}) {
+                       Scenario::flexion, Scenario::stress}) {
         if (name == scenario_name(s))
             return s;
     }
@@ -65,7 +67,89 @@ std::optional<Scenario> scenario_from_name(std::string_view name) {
 }
 
 std::vector<std::string> scenario_names() {
-    return {"rest", "bulge", "occlusion", "fast", "flexion"};
+    return {"rest", "bulge", "occlusion", "fast", "flexion", "stress"};
+}
+
+StressParams draw_stress_params(uint64_t seed) {
+    // A counter-based stream: draw k is splitmix64 of the seed's hash plus k. New draws go at the
+    // end, so that the earlier ones keep their values.
+    const uint64_t base = splitmix64(seed ^ 0x57E55C0FFEEull);
+    uint64_t k = 0;
+    const auto uniform = [&](double lo, double hi) {
+        ++k;
+        return lo + (hi - lo) * unit_double(splitmix64(base + k * 0x9E3779B97F4A7C15ull));
+    };
+    StressParams p;
+    p.seed = seed;
+    p.square_mm = uniform(15.0, 25.0);
+    p.image_size = uniform(0.0, 1.0) < 0.5 ? cv::Size(1280, 1024) : cv::Size(1456, 1088);
+    p.distance_mm = uniform(700.0, 1300.0);
+    p.blur_sigma_px = uniform(0.5, 1.3);
+    p.noise_sigma = uniform(1.0, 4.0);
+    for (int v = 0; v < 2; ++v) {
+        p.k1[v] = uniform(-0.3, 0.1);
+        p.k2[v] = std::abs(p.k1[v]) * uniform(-0.15, 0.15);
+        p.p1[v] = uniform(-1e-3, 1e-3);
+        p.p2[v] = uniform(-1e-3, 1e-3);
+    }
+    p.lamp_rig_mm =
+        cv::Vec3d(uniform(-350.0, 350.0), uniform(-350.0, 150.0), uniform(-50.0, 150.0));
+    for (int v = 0; v < 2; ++v) {
+        p.ramp_min[v] = uniform(0.6, 0.9);
+        p.ramp_angle_rad[v] = uniform(0.0, kTwoPi);
+    }
+    // Roll: a slow swing (most of the range) and a faster wobble (the reversals). The swing starts
+    // near one of its extremes, so that over the first seconds it turns the arm one way by up to
+    // twice its amplitude, bringing new columns of the suit into view.
+    p.roll_amp_deg = {uniform(30.0, 55.0), uniform(4.0, 15.0)};
+    p.roll_period_s = {uniform(2.4, 4.0), uniform(0.4, 0.9)};
+    const double extreme = uniform(0.0, 1.0) < 0.5 ? 0.5 * kPi : 1.5 * kPi;
+    p.roll_phase_rad = {extreme + uniform(-0.4, 0.4), uniform(0.0, kTwoPi)};
+    constexpr double kMaxRollDegPerFrame = 4.0, kFps = 60.0;
+    double rate = 0;  // bound of the roll rate [deg/frame]
+    for (int i = 0; i < 2; ++i)
+        rate += p.roll_amp_deg[i] * kTwoPi / p.roll_period_s[i] / kFps;
+    if (rate > kMaxRollDegPerFrame) {
+        for (double& a : p.roll_amp_deg)
+            a *= kMaxRollDegPerFrame / rate;
+        rate = kMaxRollDegPerFrame;
+    }
+    p.max_roll_deg_per_frame = rate;
+    p.flex_deg = uniform(0.0, 50.0);
+    p.flex_period_s = uniform(2.0, 5.0);
+    p.flex_phase_rad = uniform(0.0, 0.5 * kPi);
+    p.shift_amp_mm = cv::Vec3d(uniform(20.0, 70.0), uniform(10.0, 40.0), uniform(10.0, 80.0));
+    for (int i = 0; i < 3; ++i) {
+        p.shift_period_s[i] = uniform(1.0, 3.0);
+        p.shift_phase_rad[i] = uniform(0.0, kTwoPi);
+    }
+    // Image speed bound: across the view at the arm's distance, plus the change of scale of the
+    // arm's ends (200 mm off centre) as it moves in depth.
+    const double focal_px = kFocalPx1456 * p.image_size.width / 1456.0;
+    const auto speed = [&](int i) { return p.shift_amp_mm[i] * kTwoPi / p.shift_period_s[i]; };
+    const double mm_per_s =
+        std::hypot(speed(0), speed(1)) + speed(2) * 200.0 / p.distance_mm;  // in the image plane
+    const double px_per_frame = mm_per_s * focal_px / p.distance_mm / kFps;
+    constexpr double kMaxShiftPxPerFrame = 10.0;
+    const double shift_scale =
+        px_per_frame > kMaxShiftPxPerFrame ? kMaxShiftPxPerFrame / px_per_frame : 1.0;
+    p.shift_amp_mm *= shift_scale;
+    p.max_shift_px_per_frame = px_per_frame * shift_scale;
+    p.occluder_start_s = uniform(0.25, 1.2);
+    p.occluder_duration_s = uniform(0.5, 1.2);
+    p.occluder_depth_mm = p.distance_mm * uniform(0.55, 0.75);
+    p.occluder_y_mm = uniform(-40.0, 50.0);
+    p.occluder_direction = uniform(0.0, 1.0) < 0.5 ? -1 : 1;
+    return p;
+}
+
+double stress_roll_deg(const StressParams& p, double t_s) {
+    double roll = 0;
+    for (int i = 0; i < 2; ++i)
+        roll +=
+            p.roll_amp_deg[i] * (std::sin(kTwoPi * t_s / p.roll_period_s[i] + p.roll_phase_rad[i]) -
+                                 std::sin(p.roll_phase_rad[i]));
+    return roll;
 }
 
 struct SuitScene::Model : SceneData {};
@@ -106,8 +190,16 @@ Result<SuitScene> SuitScene::create(const SceneConfig& config) {
     try {
         auto m = std::make_shared<Model>();
         m->config = config;
+        if (config.scenario == Scenario::stress) {
+            // Everything drawn from the seed; the drawn values replace the config's.
+            m->stress = draw_stress_params(config.seed);
+            m->config.square_mm = m->stress.square_mm;
+            m->config.image_size = m->stress.image_size;
+            m->config.noise_sigma = m->stress.noise_sigma;
+            m->config.blur_sigma_px = m->stress.blur_sigma_px;
+        }
         build_rig(*m);
-        const double sq = config.square_mm;
+        const double sq = m->config.square_mm;
         m->cells = std::clamp(static_cast<int>(std::ceil(sq / 2.5)), 4, 16);  // cells ~2.5 mm
         m->n_u = static_cast<int>(std::floor((kArmLengthMm - 2.0 * kSuitMinSkinMm) / sq));
         m->s0 = 0.5 * (kArmLengthMm - m->n_u * sq);
@@ -131,6 +223,12 @@ const SceneConfig& SuitScene::config() const {
 
 const StereoCalibration& SuitScene::calibration() const {
     return model_->calib;
+}
+
+std::optional<StressParams> SuitScene::stress_params() const {
+    if (model_->config.scenario != Scenario::stress)
+        return std::nullopt;
+    return model_->stress;
 }
 
 FabricInfo SuitScene::fabric() const {

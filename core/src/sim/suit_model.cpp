@@ -107,6 +107,34 @@ Pose SceneData::pose_at(int64_t t_ns) const {
             motion = rot_x(0.08 * wave(t, 4.0));
             break;
         }
+        case Scenario::stress: {
+            const StressParams& sp = stress;
+            motion = rot_x(stress_roll_deg(sp, t) * kDegToRad);
+            const double f =
+                0.5 * (1.0 - std::cos(kTwoPi * t / sp.flex_period_s + sp.flex_phase_rad));
+            if (sp.flex_deg > 0.0 && f > 0.0) {
+                p.kappa = sp.flex_deg * kDegToRad * f / kElbowLenMm;
+                p.bulge_mm = 12.0 * (sp.flex_deg / 50.0) * f;
+            }
+            for (int i = 0; i < 3; ++i) {
+                shift_rig[i] =
+                    sp.shift_amp_mm[i] *
+                    (std::sin(kTwoPi * t / sp.shift_period_s[i] + sp.shift_phase_rad[i]) -
+                     std::sin(sp.shift_phase_rad[i]));
+            }
+            // The occluder crosses the view once, from beyond one edge to beyond the other (the
+            // field of view's half-width at its depth, the half baseline and its own size).
+            const double tau = (t - sp.occluder_start_s) / sp.occluder_duration_s;
+            if (tau >= 0.0 && tau <= 1.0) {
+                p.occluder = true;
+                const double z = sp.occluder_depth_mm;
+                const double half_view = z * 0.5 * kSensorWidthPx / kFocalPx1456 + 150.0;
+                occ_c_rig = Vec3(sp.occluder_direction * half_view * (2.0 * tau - 1.0),
+                                 sp.occluder_y_mm + 20.0 * std::sin(kPi * tau), z);
+                occ_R_rig = rot_z(0.4) * rot_y(0.3 * std::sin(kTwoPi * tau));
+            }
+            break;
+        }
     }
     const Mat3 A_rig = rest_R_rig * motion;
     const Vec3 o_rig = rest_O_rig + shift_rig + rest_R_rig * (pivot - motion * pivot);
@@ -363,12 +391,19 @@ void build_rig(Model& m) {
                        0.5 * (h - 1) - 4.1 * scale, 0, 0, 1);
     c.M2 = cv::Matx33d(f2, 0, 0.5 * (w - 1) - 5.2 * scale, 0, f2 * 1.0002,
                        0.5 * (h - 1) + 3.7 * scale, 0, 0, 1);
-    c.D1 = (cv::Mat_<double>(1, 5) << -0.081, 0.118, 0.00042, -0.00031, -0.021);
-    c.D2 = (cv::Mat_<double>(1, 5) << -0.074, 0.097, -0.00027, 0.00048, -0.012);
+    const bool stress = m.config.scenario == Scenario::stress;
+    const StressParams& sp = m.stress;
+    if (stress) {
+        c.D1 = (cv::Mat_<double>(1, 5) << sp.k1[0], sp.k2[0], sp.p1[0], sp.p2[0], 0.0);
+        c.D2 = (cv::Mat_<double>(1, 5) << sp.k1[1], sp.k2[1], sp.p1[1], sp.p2[1], 0.0);
+    } else {
+        c.D1 = (cv::Mat_<double>(1, 5) << -0.081, 0.118, 0.00042, -0.00031, -0.021);
+        c.D2 = (cv::Mat_<double>(1, 5) << -0.074, 0.097, -0.00027, 0.00048, -0.012);
+    }
 
     // Rig frame: x right, y down, z forward; the cameras verge on the arm's centre.
     const Vec3 c_left(-0.5 * kBaselineMm, 0, 0), c_right(0.5 * kBaselineMm, 0, 0);
-    m.rest_O_rig = Vec3(0, 10, kArmDistanceMm);
+    m.rest_O_rig = Vec3(0, 10, stress ? sp.distance_mm : kArmDistanceMm);
     const Mat3 R_left = look_at(c_left, m.rest_O_rig);
     // The right camera is mounted slightly off (a real rig is never perfectly aligned).
     const Mat3 R_right =
@@ -383,6 +418,11 @@ void build_rig(Model& m) {
         c.T_mm[i] = T(i);
     }
     m.light_left = R_left * (Vec3(0, -60, 0) - c_left);
+    if (stress) {
+        const Vec3 lamp(sp.lamp_rig_mm[0], sp.lamp_rig_mm[1], sp.lamp_rig_mm[2]);
+        m.light_left = R_left * (lamp - c_left);
+        m.light_ref_mm = (m.rest_O_rig - lamp).norm();
+    }
 
     // The arm at rest: along the rig's x, turned a little out of the image plane and tilted in it.
     Mat3 local_to_rig;
@@ -412,6 +452,21 @@ void build_rig(Model& m) {
         const double rx = std::max(cam.cx, w - 1 - cam.cx) / cam.fx;
         const double ry = std::max(cam.cy, h - 1 - cam.cy) / cam.fy;
         cam.r2_max = monotonic_r2(cam.k1, cam.k2, cam.k3, std::hypot(rx, ry));
+        if (stress) {
+            // The brightness ramp: ramp_min at one edge, 1 at the opposite one.
+            const double a = sp.ramp_angle_rad[v], dx = std::cos(a), dy = std::sin(a);
+            const double span = std::abs(dx) * (w - 1) + std::abs(dy) * (h - 1);
+            m.ramp[v].create(h, w);
+            for (int y = 0; y < h; ++y) {
+                float* row = m.ramp[v][y];
+                for (int x = 0; x < w; ++x) {
+                    const double along =
+                        0.5 +
+                        ((x - 0.5 * (w - 1)) * dx + (y - 0.5 * (h - 1)) * dy) / std::max(span, 1.0);
+                    row[x] = static_cast<float>(1.0 - (1.0 - sp.ramp_min[v]) * (1.0 - along));
+                }
+            }
+        }
     }
 }
 

@@ -76,6 +76,7 @@ constexpr double kBaselineMm = 150.0;
 constexpr double kArmDistanceMm = 1000.0;  // rig origin to the arm's axis
 constexpr double kWallDistanceMm = 2300.0;
 constexpr double kFocalPx1456 = 2900.0;  // 10 mm lens, 3.45 um pixels, at 1456 px width
+constexpr double kSensorWidthPx = 1456.0;
 
 constexpr double kNearMm = 50.0;
 constexpr int kSubpixelBits = 8;  // vertex snapping: 1/256 px, exact edge functions in int64
@@ -181,6 +182,13 @@ struct SceneData {
     Mat3 rest_R_rig;  // arm local -> rig at rest
     Vec3 rest_O_rig;
     cv::Mat1f background[2];  // grey levels: the wall as each camera sees it
+
+    // The stress scenario (config.scenario == stress): its drawn parameters, the lamp's distance
+    // to the arm's rest centre (its 1 / r^2 falloff is 1 there; 0: no falloff, the other
+    // scenarios) and each view's multiplicative brightness ramp (empty: none).
+    StressParams stress;
+    double light_ref_mm = 0;
+    cv::Mat1f ramp[2];
 
     // Suit layout: squares u in [0, n_u), v in [-v_half, v_half); `cells` mesh cells per square.
     int cells = 8;

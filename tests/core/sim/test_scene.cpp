@@ -359,6 +359,8 @@ TEST(SuitScene, EveryScenarioStartsAtRest) {
         const auto scenario = scenario_from_name(name);
         ASSERT_TRUE(scenario.has_value());
         EXPECT_EQ(scenario_name(*scenario), name);
+        if (*scenario == Scenario::stress)
+            continue;  // randomised from frame 0 (test_stress.cpp)
         const auto gt = scene(*scenario, false).ground_truth(0);
         ASSERT_EQ(gt.size(), rest.size());
         for (size_t i = 0; i < gt.size(); ++i) {
@@ -378,7 +380,7 @@ TEST(SuitScene, EveryScenarioStartsAtRest) {
         }
     }
     EXPECT_FALSE(scenario_from_name("walk").has_value());
-    EXPECT_EQ(scenario_names().size(), 5u);
+    EXPECT_EQ(scenario_names().size(), 6u);
 }
 
 TEST(SuitScene, CalibrationIsAVergingStereoRig) {

@@ -4,6 +4,7 @@
 // frame index render the same image, whatever the order of calls.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -20,8 +21,8 @@
 
 namespace skincap::core {
 
-// Every scenario starts at the rest pose at t = 0 (unoccluded, no bulge) and is a smooth function
-// of time:
+// Every scenario but stress starts at the rest pose at t = 0 (unoccluded, no bulge) and is a
+// smooth function of time:
 //   rest       static
 //   bulge      biceps bulge grows to 14 mm and relaxes (period 4 s, peak at 2 s)
 //   occlusion  a fist-like ellipsoid swings across between the rig and the arm and back (period
@@ -29,11 +30,62 @@ namespace skincap::core {
 //              bulge
 //   fast       roll about the arm's axis, swing and translation: up to ~12 px/frame at 60 fps
 //   flexion    elbow bend to 50 degrees and back (period 4 s) with a 12 mm bulge at full flexion
-enum class Scenario { rest, bulge, occlusion, fast, flexion };
+//   stress     randomised: every parameter drawn from the seed (draw_stress_params): square size,
+//              lens distortion (in the calibration too), resolution, arm distance, lamp position
+//              with 1/r^2 falloff and a brightness ramp across the image, blur, noise, and the
+//              motion (roll about the arm's axis up to 4 degrees a frame with reversals, elbow
+//              flexion, translation up to 10 px a frame, one occluder pass). The config's
+//              square_mm, image_size, noise_sigma and blur_sigma_px are overridden by the draw
+//              (config() returns the drawn values). Frame 0 shows the front of the suit,
+//              unoccluded, but not necessarily at the rest pose.
+enum class Scenario { rest, bulge, occlusion, fast, flexion, stress };
 
 const char* scenario_name(Scenario s);
 std::optional<Scenario> scenario_from_name(std::string_view name);
 std::vector<std::string> scenario_names();
+
+// The stress scenario's parameters, all drawn from the seed with splitmix64 (the same on every
+// standard library). Times in seconds of scene time; rates "per frame" are at 60 fps.
+struct StressParams {
+    uint64_t seed = 0;
+    double square_mm = 20.0;          // 15..25
+    cv::Size image_size{1456, 1088};  // 1280x1024 or 1456x1088 (focal length scaled with width)
+    double distance_mm = 1000.0;      // rig origin to the arm's axis, 700..1300
+    double blur_sigma_px = 0.7;       // 0.5..1.3
+    double noise_sigma = 2.0;         // 1..4 grey levels
+    // Lens distortion per view (OpenCV's k1, k2, p1, p2; k3 = 0), in the calibration too.
+    std::array<double, 2> k1{}, k2{}, p1{}, p2{};  // k1 -0.3..0.1, |k2| <= 0.15 |k1|, |p| <= 1e-3
+    // Light: the lamp in the rig frame [mm] (x right, y down, z forward; the cameras at
+    // (+-75, 0, 0)), its light falling off as 1 / r^2 (1 at the arm's rest centre); and per view a
+    // multiplicative brightness ramp across the image: ramp_min at one edge, 1 at the opposite
+    // one, along the image direction ramp_angle_rad.
+    cv::Vec3d lamp_rig_mm{0, -60, 0};
+    std::array<double, 2> ramp_min{}, ramp_angle_rad{};  // 0.6..0.9, 0..2 pi
+    // Roll about the arm's own axis: sum over i of amp_i (sin(2 pi t / period_i + phase_i) -
+    // sin(phase_i)), 0 at t = 0; amplitudes scaled down so that the rate stays <= 4 deg/frame.
+    // The slow swing (i = 0, 30..55 deg, 2.4..4 s) starts near an extreme (phase pi/2 or 3 pi/2
+    // +- 0.4), the wobble (i = 1, 4..15 deg, 0.4..0.9 s) anywhere.
+    std::array<double, 2> roll_amp_deg{}, roll_period_s{}, roll_phase_rad{};
+    // Elbow flexion flex_deg * (1 - cos(2 pi t / flex_period_s + flex_phase_rad)) / 2, with a
+    // biceps bulge of 12 mm * flex_deg / 50 at full flexion.
+    double flex_deg = 0, flex_period_s = 4, flex_phase_rad = 0;  // 0..50, 2..5 s, 0..pi/2
+    // Translation of the arm in the rig frame, per axis amp (sin(2 pi t / period + phase) -
+    // sin(phase)); amplitudes scaled down so that the image moves <= 10 px/frame.
+    cv::Vec3d shift_amp_mm, shift_period_s, shift_phase_rad;
+    // One pass of the occluder between the rig and the arm, from one side of the view to the
+    // other, during [start, start + duration]; absent at other times.
+    double occluder_start_s = 0, occluder_duration_s = 1;  // 0.25..1.2 s, 0.5..1.2 s
+    double occluder_depth_mm = 600;                        // 0.55..0.75 of distance_mm
+    double occluder_y_mm = 0;                              // -40..50 (rig y, down)
+    int occluder_direction = 1;                            // +1: left to right in the image
+    // Derived bounds (at 60 fps): of the roll rate, and of the translation's image speed.
+    double max_roll_deg_per_frame = 0;
+    double max_shift_px_per_frame = 0;
+};
+
+StressParams draw_stress_params(uint64_t seed);
+// The stress scenario's roll about the arm's axis at t_s [degrees] (0 at t = 0).
+double stress_roll_deg(const StressParams& p, double t_s);
 
 struct SceneConfig {
     Scenario scenario = Scenario::rest;
@@ -52,6 +104,9 @@ class SuitScene {
     const SceneConfig& config() const;
     const StereoCalibration& calibration() const;
     FabricInfo fabric() const;
+    // The stress scenario's drawn parameters (draw_stress_params(config.seed)); nullopt for the
+    // other scenarios.
+    std::optional<StressParams> stress_params() const;
 
     // Renders view 0 (left) or 1 (right) at t_ns (since the take's start, mid-exposure) into out
     // (CV_8UC1, reallocated only when its size or type differ). frame_index seeds the noise (with
