@@ -103,17 +103,17 @@ for r in rows:
              f(r["join"], ".2f"), f(r["ident"], "d"), f(r["rmse"], ".4f")]
     print("| " + " | ".join(cells) + " |")
 
-def agg(vals, worst, fmt):
+def agg(vals, worst, fmt, worst_fmt=None):
     v = [x for x in vals if x is not None and not math.isnan(x)]
     if not v:
         return "n/a"
-    return f"{format(worst(v), fmt)} / {format(sum(v) / len(v), fmt)}"
+    return f"{format(worst(v), worst_fmt or fmt)} / {format(sum(v) / len(v), fmt)}"
 
 summary = ["worst / mean", "", "", "", "", "", "",
            agg([r["<=45"][0] for r in rows], min, ".2f"), agg([r["<=45"][1] for r in rows], min, ".2f"),
            agg([r["45-60"][0] for r in rows], min, ".2f"), agg([r["45-60"][1] for r in rows], min, ".2f"),
            agg([r["60-70"][0] for r in rows], min, ".2f"), agg([r["70-75"][0] for r in rows], min, ".2f"),
-           agg([r["join"] for r in rows], max, ".2f"), agg([r["ident"] for r in rows], max, ".1f"),
+           agg([r["join"] for r in rows], max, ".2f"), agg([r["ident"] for r in rows], max, ".1f", "d"),
            agg([r["rmse"] for r in rows], max, ".4f")]
 print("| " + " | ".join(summary) + " |")
 print()
