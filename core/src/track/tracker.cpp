@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
+#include <limits>
 #include <string>
 #include <unordered_map>
 #include <unordered_set>
@@ -227,19 +228,29 @@ struct Tracker::Impl {
         cv::Point2i uv;
         size_t from, back;  // the border corner and the one behind it on the same grid line
         float step_px;      // length of the continued line's step in the left view [px]
-        bool curved;        // predicted by the quadratic through three corners of the line
+        bool curved;        // predicted along the arc through three corners of the line
     };
     static constexpr int kExtendPasses = 4;  // rows that may join in one frame
     std::vector<cv::Point3d> ext_pred_mm;    // per proposal: the continued line [mm]
+    std::vector<float> ext_side;             // per search: the square size its window allows [px]
     std::vector<ExtendProposal> ext_props;
     UvKeySet ext_proposed;                              // uv keys proposed this frame
     std::array<std::vector<cv::Point2f>, 2> ext_where;  // per view, per proposal: predicted [px]
-    std::vector<float> ext_steps;                       // the proposals' step_px, for their median
     std::vector<XCornerFix> ext_left_fix;               // per proposal: left view search
     std::vector<size_t> ext_left_ok;                    // proposals the left view found
     std::vector<cv::Point2f> ext_right_where;           // and their right view predictions [px]
     std::vector<XCornerFix> ext_right_fix;              // per ext_left_ok: right view search
     std::vector<cv::Point2d> ext_one;                   // one point to normalize
+
+    // Grazing angles: the small ring's parameters, and per view and vertex the shortest edge to a
+    // lattice neighbour when both were last found [px] (NaN: none known).
+    XCornerParams small_xc;
+    std::array<std::vector<float>, 2> short_px;
+    // Scratch of refine_each.
+    std::vector<uint8_t> each_radius, each_small;
+    std::vector<size_t> each_idx;
+    std::vector<cv::Point2f> each_where;
+    std::vector<XCornerFix> each_fix;
 
     std::array<cv::Mat, 2> prev_img;  // for the optical-flow fallback, half resolution
     cv::Mat cur_half;
@@ -292,6 +303,72 @@ struct Tracker::Impl {
             out[i] = cv::Point2f(proj[i]);
     }
 
+    // The shortest image edge of vertex i in view v to a neighbour, when both were last found.
+    float shortest_edge_px(int v, size_t i) const {
+        float best = std::numeric_limits<float>::quiet_NaN();
+        const auto& w = vt.view[size_t(v)];
+        for (int k = 0; k < 4; ++k) {
+            if (!w.has_nb_offset_px[i][size_t(k)])
+                continue;
+            const float d = float(cv::norm(w.nb_offset_px[i][size_t(k)]));
+            if (!(d >= best))
+                best = d;
+        }
+        return best;
+    }
+    bool small_squares(float short_side_px) const {
+        return short_side_px < prm.small_ring_below_px;  // false for NaN
+    }
+    // The search window for a corner whose squares are short_side_px wide: within half a square
+    // where they are small (the neighbour along the short side is of the other kind, but a window
+    // that holds it lets its stronger response hide the corner).
+    int window_for(int radius, float short_side_px) const {
+        if (!small_squares(short_side_px))
+            return radius;
+        return std::clamp(int(0.45f * short_side_px), 2, radius);
+    }
+    // Refines each prediction with its own search window and ring (small: radius 3), one
+    // refine_xcorners call per distinct pair; out[i] answers where[i].
+    Status refine_each(const cv::Mat& img, const std::vector<cv::Point2f>& where,
+                       const std::vector<uint8_t>& radius, const std::vector<uint8_t>& small,
+                       std::vector<XCornerFix>& out);
+
+    // Where the ring of radius 5 found nothing, the small one, in a window within half a square:
+    // the X of a square that turns away is no longer point-symmetric as far out as 7 px before
+    // its squares are narrow (a sleeve curves away under the outer ring).
+    template <class ShortSide>
+    Status small_ring_fallback(const cv::Mat& img, const std::vector<cv::Point2f>& where,
+                               int radius, std::vector<XCornerFix>& fix, ShortSide short_side) {
+        fb_idx.clear();
+        fb_where.clear();
+        fb_radius.clear();
+        for (size_t i = 0; i < where.size(); ++i) {
+            if (fix[i].found || fix[i].reason == XCornerReject::outside_image)
+                continue;
+            const float sp = short_side(i);
+            if (small_squares(sp))
+                continue;  // searched with the small ring already
+            fb_idx.push_back(i);
+            fb_where.push_back(where[i]);
+            fb_radius.push_back(uint8_t(std::isfinite(sp) ? std::clamp(int(0.45f * sp), 2, radius)
+                                                          : std::min(radius, 3)));
+        }
+        if (fb_idx.empty())
+            return {};
+        fb_small.assign(fb_idx.size(), 1);
+        if (auto s = refine_each(img, fb_where, fb_radius, fb_small, fb_fix); !s)
+            return s;
+        for (size_t q = 0; q < fb_idx.size(); ++q) {
+            if (fb_fix[q].found)
+                fix[fb_idx[q]] = fb_fix[q];
+        }
+        return {};
+    }
+    std::vector<size_t> fb_idx;
+    std::vector<cv::Point2f> fb_where;
+    std::vector<uint8_t> fb_radius, fb_small;
+    std::vector<XCornerFix> fb_fix;
+
     // The stages of Tracker::track, in order.
     Status check_images(const cv::Mat* img[2], uint64_t frame_index) const;
     void predict();
@@ -307,6 +384,38 @@ struct Tracker::Impl {
     void keep_images(const cv::Mat* img[2]);
     void report(uint64_t frame_index, int64_t capture_ns, size_t n, MeshFrame& out) const;
 };
+
+Status Tracker::Impl::refine_each(const cv::Mat& img, const std::vector<cv::Point2f>& where,
+                                  const std::vector<uint8_t>& radius,
+                                  const std::vector<uint8_t>& small, std::vector<XCornerFix>& out) {
+    const size_t n = where.size();
+    bool uniform = true;
+    for (size_t i = 1; i < n && uniform; ++i)
+        uniform = radius[i] == radius[0] && small[i] == small[0];
+    if (n == 0 || uniform)
+        return refine_xcorners(img, where, n ? radius[0] : 0, out,
+                               n && small[0] ? small_xc : prm.xcorner);
+    out.resize(n);
+    for (int sm = 0; sm < 2; ++sm) {
+        for (int r = 0; r <= prm.max_search_radius_px; ++r) {
+            each_idx.clear();
+            each_where.clear();
+            for (size_t i = 0; i < n; ++i) {
+                if (radius[i] == r && small[i] == sm)
+                    each_idx.push_back(i), each_where.push_back(where[i]);
+            }
+            if (each_idx.empty())
+                continue;
+            if (auto st =
+                    refine_xcorners(img, each_where, r, each_fix, sm ? small_xc : prm.xcorner);
+                !st)
+                return st;
+            for (size_t q = 0; q < each_idx.size(); ++q)
+                out[each_idx[q]] = each_fix[q];
+        }
+    }
+    return {};
+}
 
 // Prediction per corner: its 2D constant velocity where it was found in the last two frames; the
 // view's median motion where only in the last one; else its 3D prediction projected (guidance for
@@ -474,7 +583,14 @@ void Tracker::Impl::retry_view(int v, const cv::Mat& img) {
         }
         if (retry_pred.empty())
             return;
-        if (!refine_xcorners(img, retry_pred, prm.min_search_radius_px + 1, retry_fix, prm.xcorner))
+        each_radius.resize(retry_idx.size());
+        each_small.resize(retry_idx.size());
+        for (size_t q = 0; q < retry_idx.size(); ++q) {
+            const float sp = short_px[size_t(v)][retry_idx[q]];
+            each_small[q] = small_squares(sp);
+            each_radius[q] = uint8_t(window_for(prm.min_search_radius_px + 1, sp));
+        }
+        if (!refine_each(img, retry_pred, each_radius, each_small, retry_fix))
             return;
         size_t refound = 0;
         for (size_t q = 0; q < retry_idx.size(); ++q) {
@@ -516,6 +632,7 @@ Result<std::unique_ptr<Tracker>> Tracker::create(const RestModel& rest,
     const cv::Vec3d t = calib.T_mm;
     m->E = cv::Matx33d(0, -t[2], t[1], t[2], 0, -t[0], -t[1], t[0], 0) * calib.R;
     m->f_right = 0.5 * (calib.M2(0, 0) + calib.M2(1, 1));
+    m->small_xc = xcorner_params_for_ring_radius(3, prm.xcorner);
     m->mu = rest.mu_mm;
     m->sigma = std::max(rest.sigma_mm, prm.elasticity * rest.mu_mm);
     m->topo = rest.topology;
@@ -614,8 +731,24 @@ Status Tracker::Impl::refine(const cv::Mat* img[2], uint64_t frame_index) {
     for (int v = 0; v < 2; ++v) {
         int radius = prm.min_search_radius_px;
         predict_view(v, radius);
-        if (auto s = refine_xcorners(*img[v], cur.view[size_t(v)].pred_px, radius,
-                                     cur.view[size_t(v)].fix, prm.xcorner);
+        // Corners whose squares are foreshortened (turning away, grazing): the small ring, in a
+        // window within half a square.
+        const size_t n = topo->vertex_count();
+        auto& sp = short_px[size_t(v)];
+        sp.resize(n);
+        each_radius.resize(n);
+        each_small.resize(n);
+        for (size_t i = 0; i < n; ++i) {
+            sp[i] = shortest_edge_px(v, i);
+            each_small[i] = small_squares(sp[i]);
+            each_radius[i] = uint8_t(window_for(radius, sp[i]));
+        }
+        if (auto s = refine_each(*img[v], cur.view[size_t(v)].pred_px, each_radius, each_small,
+                                 cur.view[size_t(v)].fix);
+            !s)
+            return s.error();
+        if (auto s = small_ring_fallback(*img[v], cur.view[size_t(v)].pred_px, radius,
+                                         cur.view[size_t(v)].fix, [&](size_t i) { return sp[i]; });
             !s)
             return s.error();
         retry_view(v, *img[v]);
@@ -1038,19 +1171,41 @@ void Tracker::Impl::estimate_occluded(const MeshTopology& T, size_t n) {
 }
 
 // Corners that come into view (the arm turns) join the lattice: at each valid border corner, the
-// missing grid neighbour is predicted in 3D by continuing the grid line through it (a quadratic
-// through three corners of the line where there are three: on a sleeve the line curves by a
-// quarter radian a square, and a straight continuation misses by 0.4 of a square), projected into
-// both views, searched there with the kind a neighbour must have, triangulated, and accepted only
-// if its edges pass the edge statistics and it continues the line. Corners that joined are border
-// corners themselves: the passes repeat until nothing joins, so several rows that came into view
-// at once (the first frame, after an occlusion) join in the same frame.
+// missing grid neighbour is predicted in 3D by continuing the grid line through it (at the
+// curvature of its last three corners where there are three: on a sleeve the line turns by
+// nearly half a radian a square, and a straight continuation misses by 0.4 of a square), projected
+// into both views, searched there with the kind a neighbour must have, triangulated, and accepted
+// only if its edges pass the edge statistics and it continues the line. Corners that joined are
+// border corners themselves: the passes repeat until nothing joins, so several rows that came into
+// view at once (the first frame, after an occlusion) join in the same frame.
 void Tracker::Impl::extend(const cv::Mat* img[2]) {
     for (int pass = 0; pass < kExtendPasses; ++pass) {
         if (extend_pass(img) == 0)
             break;
     }
 }
+
+namespace {
+
+// The next corner of a grid line through x3, x2, x1 (in that order), continuing it at constant
+// curvature: the last edge turned as the one before turned into it (Rodrigues' formula). Exact on
+// a circular cross-section; a quadratic misses by r theta^3 there (3.6 mm on a 45 mm sleeve with
+// 20 mm squares), a straight line by r theta^2.
+cv::Point3d continue_arc(const cv::Point3d& x1, const cv::Point3d& x2, const cv::Point3d& x3) {
+    const cv::Vec3d e1(x1 - x2), e2(x2 - x3);
+    const double n1 = cv::norm(e1), n2 = cv::norm(e2);
+    if (!(n1 > 0) || !(n2 > 0))
+        return 2.0 * x1 - x2;
+    cv::Vec3d axis = e2.cross(e1) * (1.0 / (n1 * n2));
+    const double s = cv::norm(axis), c = e2.dot(e1) / (n1 * n2);
+    if (!(s > 1e-9))
+        return 2.0 * x1 - x2;
+    axis *= 1.0 / s;
+    const cv::Vec3d e0 = e1 * c + axis.cross(e1) * s + axis * (axis.dot(e1) * (1.0 - c));
+    return x1 + cv::Point3d(e0[0], e0[1], e0[2]);
+}
+
+}  // namespace
 
 size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
     const MeshTopology& T = *topo;
@@ -1082,7 +1237,7 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
             const cv::Point3d& X2 = vt.pos_last_mm[size_t(back)];
             const bool curved = valid(back2);
             const cv::Point3d pred =
-                curved ? 3.0 * X1 - 3.0 * X2 + vt.pos_last_mm[size_t(back2)] : 2.0 * X1 - X2;
+                curved ? continue_arc(X1, X2, vt.pos_last_mm[size_t(back2)]) : 2.0 * X1 - X2;
             const cv::Point2f step = vt.view[0].px[i] - vt.view[0].px[size_t(back)];
             props.push_back({uv, i, size_t(back), float(cv::norm(step)), curved});
             ext_pred_mm.push_back(pred);
@@ -1097,15 +1252,36 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
     // Most proposals find nothing (the fabric's edge, the far side of the arm): the left view is
     // searched first, and the right one only where the left found a corner of the other kind near
     // the continued line. The window is what that acceptance test allows.
-    auto& steps = ext_steps;
-    steps.clear();
-    for (const ExtendProposal& pr : props)
-        steps.push_back(pr.step_px);
-    std::nth_element(steps.begin(), steps.begin() + long(steps.size() / 2), steps.end());
-    const int radius =
-        std::clamp(int(std::ceil(0.4f * steps[steps.size() / 2])), 1, prm.max_search_radius_px);
+    // Each proposal's window: a third of the step it predicts in that view (the continued line is
+    // good to a tenth of a square; a wider window lets the corner it continues from, brighter
+    // where the surface turns away, take the search); the small ring where the squares there are
+    // narrow.
+    auto windows = [&](int v, const std::vector<size_t>* subset) {
+        const size_t m = subset ? subset->size() : props.size();
+        each_radius.resize(m);
+        each_small.resize(m);
+        for (size_t q = 0; q < m; ++q) {
+            const size_t p = subset ? (*subset)[q] : q;
+            const size_t from = props[p].from;
+            const float step = float(cv::norm(where[size_t(v)][p] - vt.view[size_t(v)].px[from]));
+            float side = step;
+            const float across = shortest_edge_px(v, from);
+            if (across < side)
+                side = across;
+            each_small[q] = small_squares(side);
+            each_radius[q] =
+                uint8_t(std::clamp(int(std::ceil(0.34f * step)), 2, prm.max_search_radius_px));
+        }
+    };
+    windows(0, nullptr);
     auto& left_fx = ext_left_fix;
-    if (!refine_xcorners(*img[0], where[0], radius, left_fx, prm.xcorner))
+    if (!refine_each(*img[0], where[0], each_radius, each_small, left_fx))
+        return 0;
+    ext_side.resize(props.size());
+    for (size_t p = 0; p < props.size(); ++p)
+        ext_side[p] = each_small[p] ? 0.f : float(2 * each_radius[p]);  // ~the window's square
+    if (!small_ring_fallback(*img[0], where[0], prm.max_search_radius_px, left_fx,
+                             [&](size_t p) { return ext_side[p]; }))
         return 0;
     auto& left_ok = ext_left_ok;
     auto& right_where = ext_right_where;
@@ -1133,7 +1309,14 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
     if (left_ok.empty())
         return 0;
     auto& right_fx = ext_right_fix;
-    if (!refine_xcorners(*img[1], right_where, radius, right_fx, prm.xcorner))
+    windows(1, &left_ok);
+    if (!refine_each(*img[1], right_where, each_radius, each_small, right_fx))
+        return 0;
+    ext_side.resize(left_ok.size());
+    for (size_t q = 0; q < left_ok.size(); ++q)
+        ext_side[q] = each_small[q] ? 0.f : float(2 * each_radius[q]);
+    if (!small_ring_fallback(*img[1], right_where, prm.max_search_radius_px, right_fx,
+                             [&](size_t q) { return ext_side[q]; }))
         return 0;
     // Copied only when a corner joins (the lattice grows: a new topology is made anyway).
     std::vector<cv::Point2i> grid;
@@ -1163,8 +1346,8 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
         if (!triangulate_dlt(nv, nmz, 2, X) || !edge_ok(dist(X, vt.pos_last_mm[from]), 0.f))
             continue;
         // The surface is smooth: the new corner continues the 3D line through its neighbours (a
-        // corner one square off sideways misses by a square; the quadratic continuation of a
-        // curved line by a few hundredths of one).
+        // corner one square off sideways misses by a square; the arc's continuation by a tenth
+        // of one).
         if (dist(X, ext_pred_mm[p]) > (props[p].curved ? 0.35 : 0.5) * mu)
             continue;
         // Every other lattice neighbour the new corner has must agree with the edge statistics,

@@ -47,6 +47,11 @@ struct TrackerParams {
     double max_edge_change_mm = 3.0;
     double max_epipolar_px = 2.0;  // a pair of fixes farther from epipolar geometry is rejected
     bool extend_lattice = true;    // join corners that come into view
+    // Grazing angles: a corner whose squares are narrower than this in a view (its shortest edge
+    // to a lattice neighbour there) is looked for with the small X-corner ring (radius 3,
+    // xcorner_params_for_ring_radius) and a search window within half a square, so that the next
+    // corner along the foreshortened direction, of the other kind, cannot be taken instead [px].
+    float small_ring_below_px = 13.0f;
     // Occlusions (paper 6.3, 6.4): corners that fail the criterion are estimated from one view
     // (state 1) or interpolated (state 2) instead of being reported lost.
     bool estimate_occluded = true;
