@@ -32,7 +32,8 @@ python3 - "$out" "$seeds" "$frames" <<'PY'
 import math, os, re, sys
 out, seeds, frames = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
 F = r"([-+0-9.eE]+|nan|inf)"
-BANDS = [("<=45", "≤45°"), ("45-60", "45–60°"), ("60-70", "60–70°"), ("70-75", "70–75°")]
+BANDS = [("<=45", "≤45°"), ("45-60", "45–60°"), ("60-70", "60–70°"), ("70-75", "70–75°"),
+         ("<=60", "≤60°")]
 
 def num(x):
     try:
@@ -74,7 +75,7 @@ for seed in range(1, seeds + 1):
     t = read(d + "-score.txt")
     for b, _ in BANDS:
         m = re.search(rf"^angle {re.escape(b)}: visible (\d+) reported {F} worst {F} rmse_mm {F}", t, re.M)
-        r[b] = (pct(num(m.group(2))), pct(num(m.group(3)))) if m else (None, None)
+        r[b] = (pct(num(m.group(2))), pct(num(m.group(3))), num(m.group(4))) if m else (None, None, None)
     m = re.search(rf"^join delay: corners (\d+) mean {F} max (\d+) never (\d+)", t, re.M)
     r["join"] = num(m.group(2)) if m else None
     m = re.search(r"^identity errors: (\d+)", t, re.M)
@@ -87,8 +88,9 @@ def f(v, fmt):
     return "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, fmt)
 
 cols = ["seed", "square [mm]", "k1 L / R", "res", "blur [px]", "noise", "dist [m]",
-        "≤45° mean", "≤45° worst", "45–60° mean", "45–60° worst", "60–70° mean", "70–75° mean",
-        "join delay mean [frames]", "identity errors", "state-0 RMSE [mm]"]
+        "≤60° mean", "≤60° worst", "45–60° mean", "60–70° mean", "70–75° mean",
+        "join delay mean [frames]", "identity errors", "state-0 RMSE ≤60° [mm]",
+        "60–70° [mm]", "70–75° [mm]", "state-0 RMSE all [mm]"]
 print(f"stress scenario, seeds 1..{seeds}, {frames} frames each; shares in % of the visible corners")
 print()
 print("| " + " | ".join(cols) + " |")
@@ -98,9 +100,10 @@ for r in rows:
     cells = [str(r["seed"]) + (f" ({r['failed']} failed)" if r["failed"] else ""),
              f(r["square"], ".1f"), k1, r["res"] or "n/a", f(r["blur"], ".2f"), f(r["noise"], ".2f"),
              f(r["dist"], ".2f"),
-             f(r["<=45"][0], ".2f"), f(r["<=45"][1], ".2f"), f(r["45-60"][0], ".2f"),
-             f(r["45-60"][1], ".2f"), f(r["60-70"][0], ".2f"), f(r["70-75"][0], ".2f"),
-             f(r["join"], ".2f"), f(r["ident"], "d"), f(r["rmse"], ".4f")]
+             f(r["<=60"][0], ".2f"), f(r["<=60"][1], ".2f"), f(r["45-60"][0], ".2f"),
+             f(r["60-70"][0], ".2f"), f(r["70-75"][0], ".2f"),
+             f(r["join"], ".2f"), f(r["ident"], "d"), f(r["<=60"][2], ".4f"),
+             f(r["60-70"][2], ".4f"), f(r["70-75"][2], ".4f"), f(r["rmse"], ".4f")]
     print("| " + " | ".join(cells) + " |")
 
 def agg(vals, worst, fmt, worst_fmt=None):
@@ -110,23 +113,27 @@ def agg(vals, worst, fmt, worst_fmt=None):
     return f"{format(worst(v), worst_fmt or fmt)} / {format(sum(v) / len(v), fmt)}"
 
 summary = ["worst / mean", "", "", "", "", "", "",
-           agg([r["<=45"][0] for r in rows], min, ".2f"), agg([r["<=45"][1] for r in rows], min, ".2f"),
-           agg([r["45-60"][0] for r in rows], min, ".2f"), agg([r["45-60"][1] for r in rows], min, ".2f"),
+           agg([r["<=60"][0] for r in rows], min, ".2f"), agg([r["<=60"][1] for r in rows], min, ".2f"),
+           agg([r["45-60"][0] for r in rows], min, ".2f"),
            agg([r["60-70"][0] for r in rows], min, ".2f"), agg([r["70-75"][0] for r in rows], min, ".2f"),
            agg([r["join"] for r in rows], max, ".2f"), agg([r["ident"] for r in rows], max, ".1f", "d"),
-           agg([r["rmse"] for r in rows], max, ".4f")]
+           agg([r["<=60"][2] for r in rows], max, ".4f"), agg([r["60-70"][2] for r in rows], max, ".4f"),
+           agg([r["70-75"][2] for r in rows], max, ".4f"), agg([r["rmse"] for r in rows], max, ".4f")]
 print("| " + " | ".join(summary) + " |")
 print()
 
-# Targets, per seed: <=60 degrees (both bands) >= 99.5 % mean and >= 98 % in the worst frame,
-# 60-70 >= 90 %, 70-75 >= 50 %, join delay <= 1 frame, no identity errors.
+# Targets, per seed: <=60 degrees >= 99.5 % mean and >= 98 % in the worst frame, 60-70 >= 90 %,
+# 70-75 >= 50 %, join delay <= 1 frame, no identity errors, state-0 RMSE <= 0.1 mm at <= 60
+# degrees and <= 0.3 mm at 60-75.
 targets = [
-    ("≤60° mean ≥ 99.5%", lambda r: [r["<=45"][0], r["45-60"][0]], lambda v: v >= 99.5),
-    ("≤60° worst ≥ 98%", lambda r: [r["<=45"][1], r["45-60"][1]], lambda v: v >= 98.0),
+    ("≤60° mean ≥ 99.5%", lambda r: [r["<=60"][0]], lambda v: v >= 99.5),
+    ("≤60° worst ≥ 98%", lambda r: [r["<=60"][1]], lambda v: v >= 98.0),
     ("60–70° mean ≥ 90%", lambda r: [r["60-70"][0]], lambda v: v >= 90.0),
     ("70–75° mean ≥ 50%", lambda r: [r["70-75"][0]], lambda v: v >= 50.0),
     ("join delay ≤ 1", lambda r: [r["join"]], lambda v: v <= 1.0),
     ("identity errors 0", lambda r: [r["ident"]], lambda v: v == 0),
+    ("state-0 RMSE ≤60° ≤ 0.1 mm", lambda r: [r["<=60"][2]], lambda v: v <= 0.1),
+    ("state-0 RMSE 60–75° ≤ 0.3 mm", lambda r: [r["60-70"][2], r["70-75"][2]], lambda v: v <= 0.3),
 ]
 failed, unmeasured = [], []
 for name, get, ok in targets:

@@ -21,8 +21,8 @@ out=${SKINCAP_ACCURACY_OUT:-out/accuracy-$(date +%Y%m%d-%H%M%S)}
 skincap=build/host/tools/skincap
 [ -x "$skincap" ] || { cmake --preset host >/dev/null && cmake --build --preset host --target skincap; }
 mkdir -p "$out"
-echo "| scenario | frames | state-0 RMSE [mm] | max [mm] | coverage | identity errors | state 1: n, RMSE [mm] | state 2: n, RMSE [mm] | re-acquired, mean delay [frames] | rest mu / sigma [mm] | true square [mm] |"
-echo "|---|---|---|---|---|---|---|---|---|---|---|"
+echo "| scenario | frames | state-0 RMSE [mm] | max [mm] | coverage | identity errors | state 1: n, RMSE [mm] | state 2: n, RMSE [mm] | re-acquired, mean delay [frames] | rest mu / sigma [mm] | true square [mm] | reported ≤60°: mean / worst | 60–70° | 70–75° | join delay [frames] | state-0 RMSE ≤60° / 60–70° / 70–75° [mm] |"
+echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 for s in rest bulge fast flexion occlusion; do
   $skincap sim --scenario "$s" --frames "$frames" --seed 3 --out "$out/$s-take" >/dev/null
   $skincap reconstruct --take "$out/$s-take" --out "$out/$s-mesh" >"$out/$s-reconstruct.log" 2>&1
@@ -43,8 +43,15 @@ r = open(rest).read()
 mu = float(re.search(r"mu_mm:\s*([-0-9.e+]+)", r).group(1))
 sg = float(re.search(r"sigma_mm:\s*([-0-9.e+]+)", r).group(1))
 sq = re.search(r"square_mm:\s*([-0-9.e+]+)", open(fabric).read())
+def band(b):
+    return re.search(rf"^angle {re.escape(b)}: visible (\d+) reported ([0-9.]+) worst ([0-9.]+) rmse_mm ([0-9.]+)", t, re.M)
+b60, b70, b75 = band("<=60"), band("60-70"), band("70-75")
+jd = re.search(r"^join delay: corners (\d+) mean ([0-9.]+)", t, re.M)
 print(f"| {s} | {frames} | {float(row.group(2)):.4f} | {float(row.group(4)):.3f} | {cov.group(1)} | "
       f"{ide.group(1)} | {s1.group(1)}, {float(s1.group(2)):.3f} | {s2.group(1)}, {float(s2.group(2)):.3f} | "
-      f"{rq.group(1)}, {float(rq.group(2)):.2f} | {mu:.3f} / {sg:.3f} | {float(sq.group(1)):g} |")
+      f"{rq.group(1)}, {float(rq.group(2)):.2f} | {mu:.3f} / {sg:.3f} | {float(sq.group(1)):g} | "
+      f"{100 * float(b60.group(2)):.2f} / {100 * float(b60.group(3)):.2f} % | {100 * float(b70.group(2)):.2f} % | "
+      f"{100 * float(b75.group(2)):.2f} % | {float(jd.group(2)):.2f} | "
+      f"{float(b60.group(4)):.4f} / {float(b70.group(4)):.4f} / {float(b75.group(4)):.4f} |")
 PY
 done

@@ -208,7 +208,7 @@ struct Tracker::Impl {
     // A fix is this vertex's corner if it is of the kind last seen there (or, before any was seen,
     // of the rest pose's polarity).
     bool kind_ok(int v, size_t i, const XCornerFix& f) const {
-        if (!f.found)
+        if (!f.found || !facing[size_t(v)][i])
             return false;
         const uint16_t b = vt.view[size_t(v)].bright_angle[i];
         if (b != kNoAngle)
@@ -241,6 +241,15 @@ struct Tracker::Impl {
     std::vector<cv::Point2f> ext_right_where;           // and their right view predictions [px]
     std::vector<XCornerFix> ext_right_fix;              // per ext_left_ok: right view search
     std::vector<cv::Point2d> ext_one;                   // one point to normalize
+
+    // Which side of the lattice faces the cameras: the sign of (+u step) x (+v step) . (camera -
+    // corner) at rest (0 until the first frame). A corner whose predicted surface faces away from
+    // a view cannot be seen there, whatever an X-corner search finds where its estimate projects
+    // (the front of a sleeve that turned it to the back).
+    cv::Point3d centre_mm[2];
+    int normal_sign = 0;
+    std::array<std::vector<uint8_t>, 2> facing;  // per view, per vertex, this frame (predict)
+    void predict_facing();
 
     // Grazing angles: the small ring's parameters, and per view and vertex the shortest edge to a
     // lattice neighbour when both were last found [px] (NaN: none known).
@@ -633,6 +642,11 @@ Result<std::unique_ptr<Tracker>> Tracker::create(const RestModel& rest,
     m->E = cv::Matx33d(0, -t[2], t[1], t[2], 0, -t[0], -t[1], t[0], 0) * calib.R;
     m->f_right = 0.5 * (calib.M2(0, 0) + calib.M2(1, 1));
     m->small_xc = xcorner_params_for_ring_radius(3, prm.xcorner);
+    for (int v = 0; v < 2; ++v) {
+        const cv::Matx33d R = calib.rotation(v);
+        const cv::Vec3d c = -(R.t() * calib.translation_mm(v));
+        m->centre_mm[v] = cv::Point3d(c[0], c[1], c[2]);
+    }
     m->mu = rest.mu_mm;
     m->sigma = std::max(rest.sigma_mm, prm.elasticity * rest.mu_mm);
     m->topo = rest.topology;
@@ -724,6 +738,50 @@ void Tracker::Impl::predict() {
         cur.pos_pred_mm[i] = vt.has_motion[i]
                                  ? vt.pos_last_mm[i] + (vt.pos_last_mm[i] - vt.pos_prev_mm[i])
                                  : vt.pos_last_mm[i];
+    predict_facing();
+}
+
+// 1a'. Whether each corner's predicted surface faces each camera: the normal from its grid
+//      neighbours' predictions. Up to 96 degrees counts as facing (predictions of hidden corners
+//      are rough); a corner without two crossing neighbours counts as facing.
+void Tracker::Impl::predict_facing() {
+    const MeshTopology& T = *topo;
+    const size_t n = T.vertex_count();
+    const auto& P = cur.pos_pred_mm;
+    auto normal_of = [&](size_t i, cv::Vec3d& nrm) {
+        cv::Vec3d d[2];
+        for (int a = 0; a < 2; ++a) {
+            const int32_t f = T.neighbours[i][size_t(a)], b = T.neighbours[i][size_t(a + 2)];
+            if (f < 0 && b < 0)
+                return false;
+            d[a] = cv::Vec3d((f >= 0 ? P[size_t(f)] : P[i]) - (b >= 0 ? P[size_t(b)] : P[i]));
+        }
+        nrm = d[0].cross(d[1]);
+        return cv::norm(nrm) > 0;
+    };
+    if (normal_sign == 0) {
+        // At rest the lattice faces the cameras (it was seen in both views).
+        double votes = 0;
+        for (size_t i = 0; i < n; ++i) {
+            cv::Vec3d nrm;
+            if (normal_of(i, nrm))
+                votes += nrm.dot(cv::Vec3d(centre_mm[0] - P[i])) > 0 ? 1 : -1;
+        }
+        normal_sign = votes >= 0 ? 1 : -1;
+    }
+    constexpr double kFacingCos = -0.1;  // 96 degrees
+    for (int v = 0; v < 2; ++v) {
+        auto& fc = facing[size_t(v)];
+        fc.assign(n, 1);
+        for (size_t i = 0; i < n; ++i) {
+            cv::Vec3d nrm;
+            if (!normal_of(i, nrm))
+                continue;
+            const cv::Vec3d to_cam(centre_mm[v] - P[i]);
+            fc[i] = double(normal_sign) * nrm.dot(to_cam) >=
+                    kFacingCos * cv::norm(nrm) * cv::norm(to_cam);
+        }
+    }
 }
 
 // 1b. Predict each corner in each view and find it again on its X-corner.

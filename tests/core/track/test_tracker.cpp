@@ -9,6 +9,7 @@
 #include <fstream>
 #include <map>
 #include <random>
+#include <string>
 
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
@@ -30,10 +31,10 @@ struct TrackRun {
     double mu = 0, sigma = 0;
 };
 
-TrackRun track_scenario(Scenario scenario, int frames) {
+TrackRun track_scenario(Scenario scenario, int frames, uint64_t seed = 3) {
     SceneConfig cfg;
     cfg.scenario = scenario;
-    cfg.seed = 3;
+    cfg.seed = seed;
     auto scene = SuitScene::create(cfg);
     EXPECT_TRUE(scene.ok());
     cv::Mat left, right;
@@ -87,6 +88,28 @@ TrackRun track_scenario(Scenario scenario, int frames) {
     return run;
 }
 
+// Issue 16's targets: the whole visible suit reported, by viewing angle (the larger of the two
+// views), new corners joining at once, with no identity error and state-0 precision by band.
+void expect_whole_surface(const ScoreSummary& s, const std::string& name) {
+    const auto& b = s.by_angle;  // <=45, 45-60, 60-70, 70-75, <=60
+    std::printf(
+        "%s: <=60 %.4f (worst %.4f), 60-70 %.4f, 70-75 %.4f; join delay %.3f (max %llu, "
+        "never %llu); RMSE <=60 %.4f, 60-70 %.4f, 70-75 %.4f mm\n",
+        name.c_str(), b[4].mean_share(), b[4].worst, b[2].mean_share(), b[3].mean_share(),
+        s.join_delay_mean(), (unsigned long long)s.join_delay_max, (unsigned long long)s.join_never,
+        b[4].rmse_mm(), b[2].rmse_mm(), b[3].rmse_mm());
+    EXPECT_GT(b[4].visible, 0u) << name;
+    EXPECT_GE(b[4].mean_share(), 0.995) << name;
+    EXPECT_GE(b[4].worst, 0.98) << name;
+    EXPECT_GE(b[2].mean_share(), 0.90) << name;
+    EXPECT_GE(b[3].mean_share(), 0.50) << name;
+    EXPECT_LE(s.join_delay_mean(), 1.0) << name;
+    EXPECT_EQ(s.identity_errors, 0u) << name;
+    EXPECT_LE(b[4].rmse_mm(), 0.1) << name;
+    EXPECT_LE(b[2].rmse_mm(), 0.3) << name;
+    EXPECT_LE(b[3].rmse_mm(), 0.3) << name;
+}
+
 // The accuracy table of scripts/accuracy.sh runs 240 frames; 90 keep the test short. Bounds
 // are the issue's where met, else just below what this code measures, so a regression fails.
 TEST(Tracker, RestIsTrackedExactly) {
@@ -96,6 +119,7 @@ TEST(Tracker, RestIsTrackedExactly) {
     EXPECT_GE(r.score.coverage(), 0.98);
     EXPECT_EQ(r.score.identity_errors, 0u);
     EXPECT_NEAR(r.mu, 20.0, 0.2);  // the fabric's true square
+    expect_whole_surface(r.score, "rest");
 }
 
 TEST(Tracker, BulgeFastAndFlexion) {
@@ -106,6 +130,17 @@ TEST(Tracker, BulgeFastAndFlexion) {
         EXPECT_GE(r.score.coverage(), 0.98) << scenario_name(s);
         EXPECT_EQ(r.score.identity_errors, 0u) << scenario_name(s);
         EXPECT_NEAR(r.mu, 20.0, 0.2) << scenario_name(s);
+        expect_whole_surface(r.score, scenario_name(s));
+    }
+}
+
+// The stress family (every scene parameter drawn from the seed: lens, light, blur, noise, square
+// size, distance, a turning arm, flexion, an occluder): a seeded subset of
+// scripts/accuracy.sh --stress, whose 24 seeds are run on demand.
+TEST(Tracker, StressSeedsKeepTheWholeVisibleSurface) {
+    for (uint64_t seed : {1u, 2u}) {
+        const TrackRun r = track_scenario(Scenario::stress, 60, seed);
+        expect_whole_surface(r.score, "stress seed " + std::to_string(seed));
     }
 }
 
@@ -123,6 +158,7 @@ TEST(Tracker, OcclusionsKeepIdentitiesAndComeBack) {
     EXPECT_LE(r.score.state[2].rmse_mm, 2.5);
     EXPECT_GT(r.score.reacquired, 0u);
     EXPECT_LE(r.score.reacq_delay_mean(), 2.0);
+    expect_whole_surface(r.score, "occlusion");
 }
 
 // A long occlusion: a card held in front of both cameras hides a patch of the bending arm for 40

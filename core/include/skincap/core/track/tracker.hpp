@@ -4,7 +4,11 @@
 // never drifts), triangulated, and checked by the validity criterion. Corners that fail are
 // estimated from the one view that still sees them (6.3, state 1) or interpolated from the lattice
 // (6.4, state 2); the estimates guide the search where they reappear (6.5). Corners that come into
-// view later join the lattice with their grid coordinates once they pass the edge statistics.
+// view later join the lattice with their grid coordinates once they pass the edge statistics:
+// from frame 0 on, in repeated passes (several rows in one frame), each predicted by continuing a
+// grid line at its curvature. Where squares are foreshortened (grazing angles) corners are found
+// with a smaller X-corner ring in a window within half a square; a corner whose predicted surface
+// faces away from a view is not looked for there (the front of a sleeve that turned it away).
 #pragma once
 
 #include <array>
