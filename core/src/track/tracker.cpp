@@ -945,16 +945,30 @@ void Tracker::Impl::occlusion() {
     estimate_occluded(T, n);
     // Tracking guidance (6.5): where an estimated corner was not found, its image position is
     // the estimate's projection, so the search resumes where the corner will reappear.
+    // A view that found an estimated corner far from where the estimate projects has followed
+    // another corner (a slip by a diagonal keeps the X-corner's kind, and the view's own
+    // neighbours agree with it): its track is dropped and guided back too, else the pair would
+    // fail the epipolar test for as long as that view keeps the wrong corner.
     for (int v = 0; v < 2; ++v) {
+        auto& w = vt.view[size_t(v)];
         guide_pts.clear();
         guide_idx.clear();
         for (size_t i = 0; i < n; ++i) {
-            if ((cur.state[i] == 1 || cur.state[i] == 2) && !vt.view[size_t(v)].found[i])
+            if (cur.state[i] == 1 || cur.state[i] == 2)
                 guide_pts.push_back(cur.pos_mm[i]), guide_idx.push_back(i);
         }
         project(v, guide_pts, guide_at);
-        for (size_t q = 0; q < guide_idx.size(); ++q)
-            vt.view[size_t(v)].px[guide_idx[q]] = guide_at[q];
+        for (size_t q = 0; q < guide_idx.size(); ++q) {
+            const size_t i = guide_idx[q];
+            if (w.found[i]) {
+                const float sq = short_px[size_t(v)][i];
+                const float tol = std::isfinite(sq) ? 0.5f * sq : 8.f;
+                if (cv::norm(w.px[i] - guide_at[q]) <= tol)
+                    continue;
+                w.found[i] = 0;
+            }
+            w.px[i] = guide_at[q];
+        }
     }
 }
 
