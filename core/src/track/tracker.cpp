@@ -217,16 +217,12 @@ struct Tracker::Impl {
                f.corner.polarity == vt.view[size_t(v)].polarity[i];
     }
 
-    struct ExtendWait {
-        uint64_t next = 0;  // frame from which the position is searched again
-        uint8_t fails = 0;
-    };
-    std::unordered_map<int64_t, ExtendWait> ext_wait;  // lattice extension: empty positions, by uv
     // Scratch of the lattice extension (extend), kept between frames: clear() keeps the capacity,
     // so a frame allocates nothing there once the sizes settle.
     struct ExtendProposal {
         cv::Point2i uv;
-        size_t from, back;  // the border corner and the one behind it on the same grid line
+        size_t from, back;  // the border corner and the one behind it on the same grid line (or
+                            // beside it, where the step is a parallel line's)
         float step_px;      // length of the continued line's step in the left view [px]
         bool curved;        // predicted along the arc through three corners of the line
     };
@@ -1299,11 +1295,27 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
             const cv::Point2i uv = T.grid_uv[i] + kStep[k];
             if (known.count(uv_key(uv)) || !ext_proposed.insert(uv_key(uv)))
                 continue;
-            if (auto w = ext_wait.find(uv_key(uv)); w != ext_wait.end() && w->second.next > frames)
+            int32_t back = T.neighbours[i][size_t((k + 2) % 4)];
+            if (!valid(back)) {
+                // No line behind it (a corner at a lattice's corner, or next to a hole): the step
+                // of a parallel grid line beside it, from its neighbour there to that one's
+                // neighbour in the same direction, continued from this corner.
+                for (int side : {(k + 1) % 4, (k + 3) % 4}) {
+                    const int32_t a = T.neighbours[i][size_t(side)];
+                    if (!valid(a))
+                        continue;
+                    const int32_t b = T.neighbours[size_t(a)][size_t(k)];
+                    if (!valid(b) || !vt.view[0].found[size_t(a)] || !vt.view[0].found[size_t(b)])
+                        continue;
+                    const cv::Point3d pred =
+                        vt.pos_last_mm[i] + (vt.pos_last_mm[size_t(b)] - vt.pos_last_mm[size_t(a)]);
+                    const cv::Point2f step = vt.view[0].px[size_t(b)] - vt.view[0].px[size_t(a)];
+                    props.push_back({uv, i, size_t(a), float(cv::norm(step)), false});
+                    ext_pred_mm.push_back(pred);
+                    break;
+                }
                 continue;
-            const int32_t back = T.neighbours[i][size_t((k + 2) % 4)];
-            if (!valid(back))
-                continue;
+            }
             const int32_t back2 = T.neighbours[size_t(back)][size_t((k + 2) % 4)];
             const cv::Point3d& X1 = vt.pos_last_mm[i];
             const cv::Point3d& X2 = vt.pos_last_mm[size_t(back)];
@@ -1368,11 +1380,8 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
         if (!f.found || same_kind(f.corner.bright_angle, vt.view[0].bright_angle[from]) ||
             cv::norm(f.corner.position_px - where[0][p]) > 0.4 * step_px ||
             cv::norm(f.corner.position_px - vt.view[0].px[from]) < 0.3 * step_px) {
-            // Nothing there: a position that failed twice running is skipped every other frame
-            // (a turning row is missed by at most one frame; half the border's searches saved).
-            auto& w = ext_wait[uv_key(props[p].uv)];
-            w.fails = uint8_t(std::min(w.fails + 1, 2));
-            w.next = frames + (w.fails >= 2 ? 2 : 1);
+            // Nothing there. Searched again next frame: every border position, every frame (a
+            // back-off made turning rows join late; the extension is a tenth of the frame's time).
             continue;
         }
         left_ok.push_back(p);
@@ -1431,8 +1440,13 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
                 continue;
             consistent = edge_ok(dist(X, vt.pos_last_mm[it->second]), 0.f);
         }
-        for (size_t j = 0; j < vt.pos_last_mm.size() && consistent; ++j)
+        // Against the corners measured this frame only: a lost corner's last position is stale,
+        // and may lie where the surface has moved on.
+        for (size_t j = 0; j < vt.pos_last_mm.size() && consistent; ++j) {
+            if (j < cur.state.size() && cur.state[j] > 1)
+                continue;
             consistent = dist(X, vt.pos_last_mm[j]) >= 0.5 * mu;
+        }
         if (!consistent)
             continue;
         if (grid.empty())
@@ -1440,7 +1454,6 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
         grid.push_back(props[p].uv);
         known.insert(uv_key(props[p].uv));
         index_of[uv_key(props[p].uv)] = vt.pos_last_mm.size();
-        ext_wait.erase(uv_key(props[p].uv));
         add_vertex(X, at, polarity, angle);
         cur.valid.push_back(1);  // a border corner for the next pass
     }
@@ -1528,7 +1541,6 @@ Status Tracker::restore(const TrackerSnapshot& s) {
     }
     if (n != rest_n)
         m.topo = std::make_shared<MeshTopology>(MeshTopology::from_grid(s.grid_uv));
-    m.ext_wait.clear();
     m.prev_img[0].release();
     m.prev_img[1].release();
     m.frames = s.frames;
