@@ -391,10 +391,15 @@ TEST(HoleFilling, TrackedFlexionErrorsStayLow) {
                     patch = {int64_t(c), a, topo.neighbours[c][1],
                              a >= 0 ? topo.neighbours[size_t(a)][1] : -1};
                 }
+                // Holes inside the lattice (paper 6.4): every vertex of the patch has its four
+                // neighbours. The lattice reaches grazing angles now, whose border corners are the
+                // least precise, and a hole there is an extrapolation, not a fill.
                 bool ok = true;
                 for (int64_t i : patch) {
                     ok = ok && i >= 0 && known[size_t(i)] && prev_known[size_t(i)] &&
                          !hidden[size_t(i)];
+                    for (int32_t j : topo.neighbours[size_t(std::max<int64_t>(i, 0))])
+                        ok = ok && j >= 0;
                     if (!ok)
                         break;
                     for (int32_t j : topo.neighbours[size_t(i)])
@@ -430,11 +435,11 @@ TEST(HoleFilling, TrackedFlexionErrorsStayLow) {
         std::printf("flexion %s: %zu hidden vertex-frames, error mean %.3f sd %.3f mm\n",
                     fill_method_name(FillMethod(m)), count, mean[m], sd);
     }
-    // Bounds just above what this code measures (si 2.03, atd 0.072, tti 0.067 mm), so a
-    // regression fails.
-    EXPECT_LT(mean[int(FillMethod::si)], 2.4);
-    EXPECT_LT(mean[int(FillMethod::atd)], 0.09);
-    EXPECT_LT(mean[int(FillMethod::tti)], 0.085);
+    // Bounds just above what this code measures on holes inside the lattice (si 1.15, atd 0.048,
+    // tti 0.048 mm), so a regression fails.
+    EXPECT_LT(mean[int(FillMethod::si)], 1.4);
+    EXPECT_LT(mean[int(FillMethod::atd)], 0.06);
+    EXPECT_LT(mean[int(FillMethod::tti)], 0.06);
 }
 
 }  // namespace
