@@ -40,6 +40,25 @@ TEST(XCorner, NoFalsePositivesOnClutter) {
     }
 }
 
+// ChESS's R at (x, y) with the ring's 16 offsets d, in doubles (the reference for the integers).
+double chess_r(const cv::Mat& img, int x, int y, const int (&d)[16][2]) {
+    double I[16], ring = 0;
+    for (int n = 0; n < 16; ++n) {
+        I[n] = img.at<uint8_t>(y + d[n][1], x + d[n][0]);
+        ring += I[n];
+    }
+    double sr = 0, dr = 0;
+    for (int n = 0; n < 4; ++n)
+        sr += std::fabs(I[n] + I[n + 8] - I[n + 4] - I[n + 12]);
+    for (int n = 0; n < 8; ++n)
+        dr += std::fabs(I[n] - I[n + 8]);
+    const double local =
+        (img.at<uint8_t>(y, x) + img.at<uint8_t>(y, x - 1) + img.at<uint8_t>(y, x + 1) +
+         img.at<uint8_t>(y - 1, x) + img.at<uint8_t>(y + 1, x)) /
+        5.0;
+    return sr - dr - 16 * std::fabs(ring / 16 - local);
+}
+
 // ---------------------------------------------------------------------------------------------
 // The response map is the paper's formula, pixel for pixel.
 TEST(XCorner, ResponseIsChessFormula) {
@@ -59,24 +78,9 @@ TEST(XCorner, ResponseIsChessFormula) {
                                 {0, -10}, {4, -9}, {7, -7},  {9, -4}};
         const auto& d = radius == 5 ? d5 : d10;
         for (int y = radius + 1; y < img.rows - radius - 1; ++y)
-            for (int x = radius + 1; x < img.cols - radius - 1; ++x) {
-                double I[16], ring = 0;
-                for (int n = 0; n < 16; ++n) {
-                    I[n] = img.at<uint8_t>(y + d[n][1], x + d[n][0]);
-                    ring += I[n];
-                }
-                double sr = 0, dr = 0;
-                for (int n = 0; n < 4; ++n)
-                    sr += std::fabs(I[n] + I[n + 8] - I[n + 4] - I[n + 12]);
-                for (int n = 0; n < 8; ++n)
-                    dr += std::fabs(I[n] - I[n + 8]);
-                const double local =
-                    (img.at<uint8_t>(y, x) + img.at<uint8_t>(y, x - 1) + img.at<uint8_t>(y, x + 1) +
-                     img.at<uint8_t>(y - 1, x) + img.at<uint8_t>(y + 1, x)) /
-                    5.0;
-                const double R = sr - dr - 16 * std::fabs(ring / 16 - local);
-                ASSERT_NEAR(r.at<int16_t>(y, x), 5 * R, 1e-6) << x << "," << y << " r" << radius;
-            }
+            for (int x = radius + 1; x < img.cols - radius - 1; ++x)
+                ASSERT_NEAR(r.at<int16_t>(y, x), 5 * chess_r(img, x, y, d), 1e-6)
+                    << x << "," << y << " r" << radius;
     }
 }
 
@@ -458,22 +462,7 @@ TEST(XCornerSmallRing, ResponseIsChessFormula) {
                 ASSERT_EQ(r.at<int16_t>(y, x), 0) << x << "," << y;
                 continue;
             }
-            double I[16], ring = 0;
-            for (int n = 0; n < 16; ++n) {
-                I[n] = img.at<uint8_t>(y + d[n][1], x + d[n][0]);
-                ring += I[n];
-            }
-            double sr = 0, dr = 0;
-            for (int n = 0; n < 4; ++n)
-                sr += std::fabs(I[n] + I[n + 8] - I[n + 4] - I[n + 12]);
-            for (int n = 0; n < 8; ++n)
-                dr += std::fabs(I[n] - I[n + 8]);
-            const double local =
-                (img.at<uint8_t>(y, x) + img.at<uint8_t>(y, x - 1) + img.at<uint8_t>(y, x + 1) +
-                 img.at<uint8_t>(y - 1, x) + img.at<uint8_t>(y + 1, x)) /
-                5.0;
-            const double R = sr - dr - 16 * std::fabs(ring / 16 - local);
-            ASSERT_NEAR(r.at<int16_t>(y, x), 5 * R, 1e-6) << x << "," << y;
+            ASSERT_NEAR(r.at<int16_t>(y, x), 5 * chess_r(img, x, y, d), 1e-6) << x << "," << y;
         }
 }
 
