@@ -238,12 +238,10 @@ uint64_t fnv1a(uint64_t h, T v) {
 }
 constexpr uint64_t kFnvBasis = 0xcbf29ce484222325ull;
 
-cv::Mat golden_input() {
-    const int W = 320, H = 240;
-    // Board coordinates u, v in 1/2^20 squares of the supersample position (8 x, 8 y) in 1/8 px:
-    // about 19 px squares, rotated ~21 deg, sheared (a foreshortened look).
-    const int64_t au = 6200, bu = 2400, cu = -3953000;  // board centre (6, 5) at pixel (160, 120)
-    const int64_t av = -2900, bv = 6500, cv0 = 2716000;
+// A board of nu x nv squares drawn in integers (4x4 supersamples; board coordinates u, v in
+// 1/2^20 squares of the supersample position in 1/8 px), white outside the board.
+cv::Mat integer_board(int W, int H, int64_t au, int64_t bu, int64_t cu, int64_t av, int64_t bv,
+                      int64_t cv0, int64_t nu, int64_t nv) {
     cv::Mat img(H, W, CV_8UC1);
     for (int y = 0; y < H; ++y)
         for (int x = 0; x < W; ++x) {
@@ -253,11 +251,21 @@ cv::Mat golden_input() {
                     const int64_t sx = 8 * x + 2 * i - 3, sy = 8 * y + 2 * j - 3;
                     const int64_t u = au * sx + bu * sy + cu, v = av * sx + bv * sy + cv0;
                     const int64_t iu = u >> 20, iv = v >> 20;
-                    const bool on_board = iu >= 0 && iu < 12 && iv >= 0 && iv < 10;
+                    const bool on_board = iu >= 0 && iu < nu && iv >= 0 && iv < nv;
                     light += (!on_board || ((iu + iv) & 1) == 0) ? 1 : 0;
                 }
             img.at<uint8_t>(y, x) = static_cast<uint8_t>(35 + (180 * light + 8) / 16);
         }
+    return img;
+}
+
+cv::Mat golden_input() {
+    const int W = 320, H = 240;
+    // Board coordinates u, v in 1/2^20 squares of the supersample position (8 x, 8 y) in 1/8 px:
+    // about 19 px squares, rotated ~21 deg, sheared (a foreshortened look).
+    const int64_t au = 6200, bu = 2400, cu = -3953000;  // board centre (6, 5) at pixel (160, 120)
+    const int64_t av = -2900, bv = 6500, cv0 = 2716000;
+    cv::Mat img = integer_board(W, H, au, bu, cu, av, bv, cv0, 12, 10);
     // Clutter: a dark bar, a T-junction and a grey block in the top-left corner.
     for (int y = 4; y < 60; ++y)
         for (int x = 4; x < 90; ++x) {
@@ -348,20 +356,7 @@ cv::Mat golden_foreshortened_input() {
     // at pixel (160, 120).
     const int64_t au = 12612, bu = 7282, cu = -7090867;
     const int64_t av = -2731, bv = 4730, cv0 = 4617190;
-    cv::Mat img(H, W, CV_8UC1);
-    for (int y = 0; y < H; ++y)
-        for (int x = 0; x < W; ++x) {
-            int light = 0;
-            for (int j = 0; j < 4; ++j)
-                for (int i = 0; i < 4; ++i) {
-                    const int64_t sx = 8 * x + 2 * i - 3, sy = 8 * y + 2 * j - 3;
-                    const int64_t u = au * sx + bu * sy + cu, v = av * sx + bv * sy + cv0;
-                    const int64_t iu = u >> 20, iv = v >> 20;
-                    const bool on_board = iu >= 0 && iu < 30 && iv >= 0 && iv < 11;
-                    light += (!on_board || ((iu + iv) & 1) == 0) ? 1 : 0;
-                }
-            img.at<uint8_t>(y, x) = static_cast<uint8_t>(35 + (180 * light + 8) / 16);
-        }
+    cv::Mat img = integer_board(W, H, au, bu, cu, av, bv, cv0, 30, 11);
     cv::Mat out = img.clone();
     uint64_t s = 4048;
     for (int y = 1; y < H - 1; ++y)
