@@ -221,10 +221,9 @@ struct Tracker::Impl {
     // so a frame allocates nothing there once the sizes settle.
     struct ExtendProposal {
         cv::Point2i uv;
-        size_t from, back;  // the border corner and the one behind it on the same grid line (or
-                            // beside it, where the step is a parallel line's)
-        float step_px;      // length of the continued line's step in the left view [px]
-        bool curved;        // predicted along the arc through three corners of the line
+        size_t from;    // the border corner it continues from
+        float step_px;  // length of the step continued, in the left view [px]
+        bool curved;    // predicted along the arc through three corners of the line
     };
     static constexpr int kExtendPasses = 4;  // rows that may join in one frame
     std::vector<cv::Point3d> ext_pred_mm;    // per proposal: the continued line [mm]
@@ -766,16 +765,16 @@ void Tracker::Impl::predict_facing() {
         normal_sign = votes >= 0 ? 1 : -1;
     }
     constexpr double kFacingCos = -0.1;  // 96 degrees
-    for (int v = 0; v < 2; ++v) {
-        auto& fc = facing[size_t(v)];
-        fc.assign(n, 1);
-        for (size_t i = 0; i < n; ++i) {
-            cv::Vec3d nrm;
-            if (!normal_of(i, nrm))
-                continue;
+    facing[0].assign(n, 1);
+    facing[1].assign(n, 1);
+    for (size_t i = 0; i < n; ++i) {
+        cv::Vec3d nrm;
+        if (!normal_of(i, nrm))
+            continue;
+        for (int v = 0; v < 2; ++v) {
             const cv::Vec3d to_cam(centre_mm[v] - P[i]);
-            fc[i] = double(normal_sign) * nrm.dot(to_cam) >=
-                    kFacingCos * cv::norm(nrm) * cv::norm(to_cam);
+            facing[size_t(v)][i] = double(normal_sign) * nrm.dot(to_cam) >=
+                                   kFacingCos * cv::norm(nrm) * cv::norm(to_cam);
         }
     }
 }
@@ -1295,7 +1294,7 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
             const cv::Point2i uv = T.grid_uv[i] + kStep[k];
             if (known.count(uv_key(uv)) || !ext_proposed.insert(uv_key(uv)))
                 continue;
-            int32_t back = T.neighbours[i][size_t((k + 2) % 4)];
+            const int32_t back = T.neighbours[i][size_t((k + 2) % 4)];
             if (!valid(back)) {
                 // No line behind it (a corner at a lattice's corner, or next to a hole): the step
                 // of a parallel grid line beside it, from its neighbour there to that one's
@@ -1310,7 +1309,7 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
                     const cv::Point3d pred =
                         vt.pos_last_mm[i] + (vt.pos_last_mm[size_t(b)] - vt.pos_last_mm[size_t(a)]);
                     const cv::Point2f step = vt.view[0].px[size_t(b)] - vt.view[0].px[size_t(a)];
-                    props.push_back({uv, i, size_t(a), float(cv::norm(step)), false});
+                    props.push_back({uv, i, float(cv::norm(step)), false});
                     ext_pred_mm.push_back(pred);
                     break;
                 }
@@ -1323,7 +1322,7 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
             const cv::Point3d pred =
                 curved ? continue_arc(X1, X2, vt.pos_last_mm[size_t(back2)]) : 2.0 * X1 - X2;
             const cv::Point2f step = vt.view[0].px[i] - vt.view[0].px[size_t(back)];
-            props.push_back({uv, i, size_t(back), float(cv::norm(step)), curved});
+            props.push_back({uv, i, float(cv::norm(step)), curved});
             ext_pred_mm.push_back(pred);
         }
     }
