@@ -5,6 +5,7 @@
 // an Error naming the file, never crash, throw or leak; whatever parses must write back to text
 // that parses to the same value, and a PGM the check accepts must decode (OpenCV) to exactly the
 // 8-bit image its header describes.
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <cstdlib>
@@ -39,8 +40,14 @@ bool same_meta(const PairMeta& a, const PairMeta& b) {
 }
 
 bool same_corner(const GroundTruthCorner& a, const GroundTruthCorner& b) {
+    // The writer keeps viewing angles to 0.01 degree; an unknown one (a seven-column file) it
+    // writes as 180.
+    auto same_angle = [](double x, double y) {
+        return std::isfinite(x) ? std::fabs(x - y) <= 0.005 + 1e-9 : y == 180.0;
+    };
     return a.u == b.u && a.v == b.v && a.pos_mm == b.pos_mm && a.vis_left == b.vis_left &&
-           a.vis_right == b.vis_right;
+           a.vis_right == b.vis_right && a.seen[0] == b.seen[0] && a.seen[1] == b.seen[1] &&
+           same_angle(a.angle_deg[0], b.angle_deg[0]) && same_angle(a.angle_deg[1], b.angle_deg[1]);
 }
 
 void fuzz_frames_csv(std::string_view text) {
