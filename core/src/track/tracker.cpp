@@ -264,6 +264,7 @@ struct Tracker::Impl {
     std::vector<cv::Point2f> retry_pred, lk_in, lk_out;
     std::vector<size_t> retry_idx, lk_idx;
     std::vector<uint8_t> queued;
+    std::vector<uint8_t> anchored;  // validate: state 0 last frame, found near its prediction
     std::vector<XCornerFix> retry_fix;
     std::vector<uchar> lk_status;
     std::vector<float> lk_err, vx, vy;
@@ -290,10 +291,43 @@ struct Tracker::Impl {
         return n > 0 ? std::abs(line.dot(cv::Vec3d(r.x, r.y, 1))) / n * f_right : 1e9;
     }
 
+    // The paper's band (1) for an edge; last: its length in the last two frames (0: none).
+    // An edge tracked from frame to frame may stretch past the band (the outer side of a bending
+    // elbow stretches by 30 %, and a corner whose edges fail drops out of the lattice for as long
+    // as the stretch lasts): it is held to twice the band and to its own continuity instead, at
+    // most a quarter of a square a frame, as a tracker that slipped to the next corner changes
+    // its edges by a good part of a square at once.
     bool edge_ok(double d, float last) const {
-        if (d < mu - prm.validity_c * sigma || d > mu + prm.validity_c * sigma)
+        const double band = prm.validity_c * sigma;
+        if (last <= 0.f)
+            return d >= mu - band && d <= mu + band;
+        if (d < mu - 2.0 * band || d > mu + 2.0 * band)
             return false;
-        return last <= 0.f || std::abs(d - double(last)) <= prm.max_edge_change_mm;
+        const double change = std::abs(d - double(last));
+        return change <= prm.max_edge_change_mm &&
+               ((d >= mu - band && d <= mu + band) || change <= 0.25 * mu);
+    }
+    // An edge without a recent length of its own (a corner that joins or is found again) where
+    // the fabric is stretched past the band: it may match ref_mm, the recent length of a parallel
+    // edge next to it (parallel_len), within twice the band.
+    bool stretched_edge_ok(double d, double ref_mm) const {
+        const double band = 2.0 * prm.validity_c * sigma;
+        return ref_mm > 0 && d >= mu - band && d <= mu + band && std::abs(d - ref_mm) <= 0.2 * mu;
+    }
+    // The recent length (last two frames) of an edge parallel to i's edge in direction k, one
+    // grid line over on either side; 0 if there is none.
+    float parallel_len(size_t i, int k) const {
+        const MeshTopology& T = *topo;
+        for (int side : {(k + 1) % 4, (k + 3) % 4}) {
+            const int32_t a = T.neighbours[i][size_t(side)];
+            const int32_t b = a >= 0 ? T.neighbours[size_t(a)][size_t(k)] : -1;
+            if (b < 0)
+                continue;
+            const size_t at = size_t(k < 2 ? a : b), e = size_t(k < 2 ? k : k - 2);
+            if (frames - vt.edge_len_frame[at][e] <= 2 && vt.edge_len_mm[at][e] > 0.f)
+                return vt.edge_len_mm[at][e];
+        }
+        return 0.f;
     }
 
     void project(int view, const std::vector<cv::Point3d>& X, std::vector<cv::Point2f>& out) {
@@ -476,6 +510,12 @@ void Tracker::Impl::predict_view(int v, int& radius) {
     }
     radius = std::clamp(int(std::ceil(float(prm.min_search_radius_px) + 0.25f * speed)),
                         prm.min_search_radius_px, prm.max_search_radius_px);
+    // No motion known in this view (the frame after the rest pose, a restore, a view that lost
+    // everything): the surface may already move several pixels a frame, so search as far as
+    // allowed. window_for keeps the window within half a square where the squares are small.
+    // (The rest frame's velocities are zeros: it was found where it was detected.)
+    if (vx.size() < 3 || frames == 1)
+        radius = prm.max_search_radius_px;
 }
 
 // A corner not found where predicted is looked for again: where its found neighbours say it is
@@ -863,6 +903,11 @@ void Tracker::Impl::validate() {
     const MeshTopology& T = *topo;
     const size_t n = T.vertex_count();
     cur.valid.assign(n, 0);
+    // Anchored: tracked in state 0 last frame and found again near its own prediction.
+    anchored.assign(n, 0);
+    for (size_t i = 0; i < n; ++i)
+        anchored[i] = cur.triangulated[i] && vt.state_last[i] == 0 && vt.has_motion[i] &&
+                      dist(cur.pos_tri_mm[i], cur.pos_pred_mm[i]) < 0.5 * mu;
     for (size_t i = 0; i < n; ++i) {
         if (!cur.triangulated[i])
             continue;
@@ -876,7 +921,8 @@ void Tracker::Impl::validate() {
             const size_t a = k < 2 ? i : size_t(j), e = size_t(k < 2 ? k : k - 2);
             const float last = frames - vt.edge_len_frame[a][e] <= 2 ? vt.edge_len_mm[a][e] : 0.f;
             ++edges;
-            if (!edge_ok(dist(cur.pos_tri_mm[i], cur.pos_tri_mm[size_t(j)]), last))
+            const double d = dist(cur.pos_tri_mm[i], cur.pos_tri_mm[size_t(j)]);
+            if (!edge_ok(d, last) && (last > 0.f || !stretched_edge_ok(d, parallel_len(i, k))))
                 ++fails;
         }
         // A corner none of whose neighbours could be checked keeps to its own motion.
@@ -918,7 +964,17 @@ void Tracker::Impl::validate() {
                     ++fails;
             }
         }
-        cur.valid[i] = edges > 0 ? (2 * fails < edges && (!followed || jump < 0.5 * mu))
+        // An estimate (state 1 or 2) can be far off (a one-view estimate at the lattice's border
+        // by a square): a corner found again is also right where three anchored neighbours, two
+        // of them across it on one line, pass every edge test (a corner one square off fails
+        // one of their edges, the diagonal one the line's continuation).
+        int anchors = 0;
+        for (int k = 0; k < 4; ++k) {
+            const int32_t j = T.neighbours[i][size_t(k)];
+            anchors += j >= 0 && anchored[size_t(j)];
+        }
+        const bool pinned = fails == 0 && anchors >= 3;
+        cur.valid[i] = edges > 0 ? (2 * fails < edges && (!followed || jump < 0.5 * mu || pinned))
                                  : (vt.has_motion[i] && jump < prm.max_edge_change_mm);
     }
 }
@@ -1423,7 +1479,23 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
         if (epipolar_px(nmz[0], nmz[1]) > prm.max_epipolar_px)
             continue;
         cv::Point3d X;
-        if (!triangulate_dlt(nv, nmz, 2, X) || !edge_ok(dist(X, vt.pos_last_mm[from]), 0.f))
+        if (!triangulate_dlt(nv, nmz, 2, X))
+            continue;
+        // Where the fabric is stretched past the band (the outer side of a bent elbow), an edge of
+        // the new corner in direction k may match the lattice's edge beside it instead: the
+        // edge behind the corner it continues from along its line, else the parallel edge
+        // there.
+        int dir = 0;  // of the step from the corner it continues from
+        while (dir < 3 && T.grid_uv[from] + kStep[dir] != props[p].uv)
+            ++dir;
+        auto edge_fits = [&](double d, int k) {
+            if (edge_ok(d, 0.f))
+                return true;
+            const int32_t ref = T.neighbours[from][size_t(k == dir ? (k + 2) % 4 : k)];
+            return valid(ref) &&
+                   stretched_edge_ok(d, dist(vt.pos_last_mm[from], vt.pos_last_mm[size_t(ref)]));
+        };
+        if (!edge_fits(dist(X, vt.pos_last_mm[from]), dir))
             continue;
         // The surface is smooth: the new corner continues the 3D line through its neighbours (a
         // corner one square off sideways misses by a square; the arc's continuation by a tenth
@@ -1437,7 +1509,7 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
             auto it = index_of.find(uv_key(props[p].uv + kStep[k]));
             if (it == index_of.end() || it->second == from || !cur.valid[it->second])
                 continue;
-            consistent = edge_ok(dist(X, vt.pos_last_mm[it->second]), 0.f);
+            consistent = edge_fits(dist(X, vt.pos_last_mm[it->second]), k);
         }
         // Against the corners measured this frame only: a lost corner's last position is stale,
         // and may lie where the surface has moved on.

@@ -996,7 +996,6 @@ Status refine_xcorners(const cv::Mat& gray8, const std::vector<cv::Point2f>& pre
     const Ring ring = make_ring(p.ring_radius_px, static_cast<ptrdiff_t>(gray8.step[0]));
     PairTable pairs;
     make_pair_table(p.refine_radius_px, pair_stride(p), pairs);
-    const int side = 2 * search_radius_px + 1;
     int16_t lanes[kLanes];
     for (size_t i = 0; i < predicted_px.size(); ++i) {
         XCornerFix& fix = out[i];
@@ -1014,22 +1013,28 @@ Status refine_xcorners(const cv::Mat& gray8, const std::vector<cv::Point2f>& pre
         const int y1 = std::min(py + search_radius_px, h - margin - 1);
         if (x0 > x1 || y0 > y1)
             continue;  // outside_image
-        // Strongest response in the window (first in raster order on a tie). A whole lane block
-        // per row when it fits: cheaper than (2s+1) scalar rings.
-        const bool block = side <= kLanes && x0 + kLanes <= w - p.ring_radius_px - 1;
+        // Strongest response in the window (first in raster order on a tie). Lane blocks of
+        // kLanes pixels along each row where they fit in the image: cheaper than scalar rings
+        // (a window wider than one block takes two).
+        const int lane_end = w - p.ring_radius_px - 1;  // a block at x: x + kLanes <= this
         int32_t best = std::numeric_limits<int32_t>::min();
         int bx = x0;
         int by = y0;
         for (int y = y0; y <= y1; ++y) {
             const uint8_t* row = gray8.ptr<uint8_t>(y);
-            if (block)
-                response_lanes<kLanes>(row + x0, ring, lanes);
-            for (int x = x0; x <= x1; ++x) {
-                const int32_t r = block ? lanes[x - x0] : response_at(row + x, ring);
-                if (r > best) {
-                    best = r;
-                    bx = x;
-                    by = y;
+            for (int xs = x0; xs <= x1; xs += kLanes) {
+                const int xe = std::min(x1, xs + kLanes - 1);
+                // (A remainder of a few pixels costs less in scalar rings than a whole block.)
+                const bool block = xe - xs >= 4 && xs + kLanes <= lane_end;
+                if (block)
+                    response_lanes<kLanes>(row + xs, ring, lanes);
+                for (int x = xs; x <= xe; ++x) {
+                    const int32_t r = block ? lanes[x - xs] : response_at(row + x, ring);
+                    if (r > best) {
+                        best = r;
+                        bx = x;
+                        by = y;
+                    }
                 }
             }
         }

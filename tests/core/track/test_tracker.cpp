@@ -92,7 +92,8 @@ TrackRun track_scenario(Scenario scenario, int frames, uint64_t seed = 3) {
 // views), new corners joining at once, with no identity error and state-0 precision by band.
 // Where a target is not met, the test holds the code to what it measures (named at the call).
 struct SurfaceBounds {
-    double worst_60 = 0.98;
+    double share_60 = 0.995, worst_60 = 0.98;
+    double share_60_70 = 0.90, share_70_75 = 0.50;
     double rmse_60_mm = 0.1, rmse_60_70_mm = 0.3, rmse_70_75_mm = 0.3;
 };
 
@@ -106,10 +107,10 @@ void expect_whole_surface(const ScoreSummary& s, const std::string& name,
         s.join_delay_mean(), (unsigned long long)s.join_delay_max, (unsigned long long)s.join_never,
         b[4].rmse_mm(), b[2].rmse_mm(), b[3].rmse_mm());
     EXPECT_GT(b[4].visible, 0u) << name;
-    EXPECT_GE(b[4].mean_share(), 0.995) << name;
+    EXPECT_GE(b[4].mean_share(), bound.share_60) << name;
     EXPECT_GE(b[4].worst, bound.worst_60) << name;
-    EXPECT_GE(b[2].mean_share(), 0.90) << name;
-    EXPECT_GE(b[3].mean_share(), 0.50) << name;
+    EXPECT_GE(b[2].mean_share(), bound.share_60_70) << name;
+    EXPECT_GE(b[3].mean_share(), bound.share_70_75) << name;
     EXPECT_LE(s.join_delay_mean(), 1.0) << name;
     EXPECT_EQ(s.identity_errors, 0u) << name;
     EXPECT_LE(b[4].rmse_mm(), bound.rmse_60_mm) << name;
@@ -153,6 +154,31 @@ TEST(Tracker, StressSeedsKeepTheWholeVisibleSurface) {
     far.rmse_60_mm = 0.125, far.rmse_60_70_mm = 0.33, far.rmse_70_75_mm = 0.38;
     const TrackRun r2 = track_scenario(Scenario::stress, 60, 2);
     expect_whole_surface(r2.score, "stress seed 2", far);
+}
+
+// Seed 21 bends the elbow until the fabric on its outer side is stretched by 30 % (27.5 mm edges
+// on 20.3 mm squares), past the validity band: those rows must still join and stay. Before edges
+// could stretch: 97.6 % at <= 60 deg, joins waiting up to 16 frames (its take through the CLI);
+// 98.6 % and 16 frames here. Two corners of the row turning into view at the elbow join 4 and 5
+// frames late, near 55 deg, so <= 60 deg, its worst frame and 60-70 deg miss the targets
+// (measured 99.21 %, 89.7 % and 66.4 %).
+TEST(Tracker, StretchedFabricJoinsAndStays) {
+    const TrackRun r = track_scenario(Scenario::stress, 60, 21);
+    SurfaceBounds stretched;
+    stretched.share_60 = 0.99, stretched.worst_60 = 0.89, stretched.share_60_70 = 0.65;
+    expect_whole_surface(r.score, "stress seed 21", stretched);
+    EXPECT_LE(r.score.join_delay_max, 6u);
+}
+
+// The frame after the rest pose has no velocity yet: seed 13's arm moves about 4 px then, beyond
+// the smallest search window, and lost 19 % of its corners in frame 1 before the first window
+// after the rest pose was made the widest.
+TEST(Tracker, FirstFrameAfterRestKeepsEveryCorner) {
+    const TrackRun r = track_scenario(Scenario::stress, 8, 13);
+    const auto& b = r.score.by_angle;
+    EXPECT_GE(b[4].worst, 0.98);
+    EXPECT_GE(b[4].mean_share(), 0.995);
+    EXPECT_EQ(r.score.identity_errors, 0u);
 }
 
 // Core II's targets on the occlusion scenario: the fist passes in front of the arm (t = 0.5 to

@@ -41,7 +41,10 @@ struct TrackerParams {
     XCornerParams xcorner;
     int min_search_radius_px = 3;  // X-corner search window around the prediction [px] ...
     int max_search_radius_px = 8;  // ... grown with the predicted image motion, capped
-    double validity_c = 2.5;       // paper (1): mu - c sigma <= d_ij <= mu + c sigma
+    // Paper (1): mu - c sigma <= d_ij <= mu + c sigma. Where the fabric stretches past it (the
+    // outer side of a bending elbow), an edge may go up to twice as far from mu while it keeps to
+    // its own recent length, or, without one, to the length of the lattice's edge beside it.
+    double validity_c = 2.5;
     // The paper's sigma comes from a real suit's uneven stretch at rest (2.5 mm of 25 mm). A suit
     // that is evenly stretched at rest gives a sigma of measurement noise only, which would flag
     // every bulge: sigma is floored at this fraction of mu (the fabric's elasticity).
