@@ -94,6 +94,15 @@ int run(const Args& a) {
     std::printf("join delay: corners %llu mean %.3f max %llu never %llu\n",
                 (unsigned long long)s.join_corners, s.join_delay_mean(),
                 (unsigned long long)s.join_delay_max, (unsigned long long)s.join_never);
+    // The estimates' error by the viewing angle of the corner they stand for, seen or not.
+    static const char* const kEstimateBinNames[core::ScoreSummary::kEstimateBins] = {
+        "<=60", "60-75", ">75"};
+    for (int b = 0; b < core::ScoreSummary::kEstimateBins; ++b) {
+        const core::EstimateBin& eb = s.estimates_by_angle[size_t(b)];
+        std::printf("estimates %s: state1 %llu rmse_mm %.4f state2 %llu rmse_mm %.4f\n",
+                    kEstimateBinNames[b], (unsigned long long)eb.count[0], eb.rmse_mm(1),
+                    (unsigned long long)eb.count[1], eb.rmse_mm(2));
+    }
     int rc = 0;
     if (a.max_rmse_mm >= 0 && s.state[0].rmse_mm > a.max_rmse_mm) {
         std::fprintf(stderr, "skincap score: state-0 RMSE %.4f mm above --max-rmse %.4f\n",

@@ -94,6 +94,11 @@ Status Scorer::begin(const MeshFrame& f0, const std::vector<GroundTruthCorner>& 
     for (int b = 0; b < ScoreSummary::kAngleBins; ++b)
         s_.by_angle[size_t(b)].lo_deg = kBounds[b][0],
         s_.by_angle[size_t(b)].hi_deg = kBounds[b][1];
+    constexpr double kEstimateBounds[ScoreSummary::kEstimateBins][2] = {
+        {0, 60}, {60, 75}, {75, 180}};
+    for (int b = 0; b < ScoreSummary::kEstimateBins; ++b)
+        s_.estimates_by_angle[size_t(b)].lo_deg = kEstimateBounds[b][0],
+        s_.estimates_by_angle[size_t(b)].hi_deg = kEstimateBounds[b][1];
     add(f0, gt0);
     return {};
 }
@@ -122,6 +127,17 @@ void Scorer::add(const MeshFrame& f, const std::vector<GroundTruthCorner>& gt) {
         st.max_mm = std::max(st.max_mm, e);
         st.rmse_mm = std::sqrt(sum2_[si] / double(st.count));
         st.mean_mm = sum_[si] / double(st.count);
+        if (f.state[i] == VertexState::one_view || f.state[i] == VertexState::interpolated) {
+            const GroundTruthCorner& g = gt[it->second];
+            const double a = std::max(g.angle_deg[0], g.angle_deg[1]);  // NaN: unknown, last bin
+            int b = 0;
+            while (b < ScoreSummary::kEstimateBins - 1 &&
+                   !(a <= s_.estimates_by_angle[size_t(b)].hi_deg))
+                ++b;
+            EstimateBin& eb = s_.estimates_by_angle[size_t(b)];
+            ++eb.count[si - 1];
+            eb.sum2_mm2[si - 1] += e * e;
+        }
         if (f.state[i] == VertexState::triangulated) {
             // Identity: is another truth corner nearer than the one this vertex stands for? The
             // four grid neighbours are the only candidates a tracker can drift to.

@@ -78,6 +78,27 @@ TEST(ScorerAngles, BinsByTheLargerViewAndCountsCornersTheModelDoesNotKnow) {
     EXPECT_EQ(b[3].state0_scored, 0u);
 }
 
+TEST(ScorerAngles, EstimatesBinnedByTheAngleOfTheirCornerSeenOrNot) {
+    // Corners at 10, 65 and 80 degrees and one whose angle is unknown (a version-1 take); the
+    // last two are not seen. Every vertex is 0.2 mm off.
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    const auto gt = row_truth({10, 65, 80, nan}, {true, true, false, false});
+    Scorer sc;
+    // (Frame 0 maps the model onto the truth by its state-0 vertices: u = 0.)
+    ASSERT_TRUE(sc.begin(model_frame({0, 1, 2, 3}, {S0, S1, S2, S1}, 0.2), gt).ok());
+    sc.add(model_frame({0, 1, 2, 3}, {S2, S0, S1, S3}, 0.2), gt);
+    const auto& e = sc.summary().estimates_by_angle;
+    EXPECT_EQ(e[0].count[0], 0u);  // <= 60: u = 0 in state 0, then in state 2
+    EXPECT_EQ(e[0].count[1], 1u);
+    EXPECT_EQ(e[1].count[0], 1u);  // 60-75: u = 1 in state 1; state 0 is not an estimate
+    EXPECT_EQ(e[1].count[1], 0u);
+    EXPECT_EQ(e[2].count[0], 2u);  // beyond 75 or unknown: u = 2 (frame 1), u = 3 (frame 0)
+    EXPECT_EQ(e[2].count[1], 1u);  // u = 2 (frame 0); state 3 is not an estimate
+    EXPECT_NEAR(e[0].rmse_mm(2), 0.2, 1e-4);
+    EXPECT_NEAR(e[2].rmse_mm(1), 0.2, 1e-4);
+    EXPECT_DOUBLE_EQ(e[1].rmse_mm(2), 0.0);  // none
+}
+
 TEST(ScorerAngles, JoinDelayCountsWaitsAndCornersThatLeaveUnreported) {
     // u = 0 seen throughout and reported from frame 0; u = 1 seen from frame 1, reported from
     // frame 3 (delay 2); u = 2 seen at frames 1..2, never reported (leaves: waited 2); u = 3 seen

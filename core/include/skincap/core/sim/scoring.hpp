@@ -49,6 +49,18 @@ struct AngleBin {
     }
 };
 
+// The estimates (state 1 one view, state 2 interpolated) by the viewing angle of the corner they
+// stand for (the larger of the two views, seen or not): <=60, 60-75, beyond 75 degrees.
+struct EstimateBin {
+    double lo_deg = 0, hi_deg = 0;    // (lo, hi]; the first bin includes 0, the last is open
+    std::array<uint64_t, 2> count{};  // vertex-frames in state 1, state 2
+    std::array<double, 2> sum2_mm2{};
+    double rmse_mm(int state) const {
+        const size_t k = size_t(state - 1);
+        return count[k] ? std::sqrt(sum2_mm2[k] / double(count[k])) : 0;
+    }
+};
+
 struct ScoreSummary {
     uint64_t frames = 0;
     std::array<StateScore, kVertexStateCount> state;
@@ -75,6 +87,8 @@ struct ScoreSummary {
     // Coverage by viewing angle: <=45, 45-60, 60-70, 70-75 degrees, and <=60 (the first two).
     static constexpr int kAngleBins = 5;
     std::array<AngleBin, kAngleBins> by_angle;
+    static constexpr int kEstimateBins = 3;
+    std::array<EstimateBin, kEstimateBins> estimates_by_angle;
     // Join delay: a corner that becomes seen in both views at <= 60 degrees waits until it is
     // first reported (state 0 or 1); the frames it waited (0: reported in that same frame). One
     // that is never reported before it leaves, or before the take ends, counts the frames it
