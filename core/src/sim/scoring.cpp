@@ -94,11 +94,9 @@ Status Scorer::begin(const MeshFrame& f0, const std::vector<GroundTruthCorner>& 
     for (int b = 0; b < ScoreSummary::kAngleBins; ++b)
         s_.by_angle[size_t(b)].lo_deg = kBounds[b][0],
         s_.by_angle[size_t(b)].hi_deg = kBounds[b][1];
-    constexpr double kEstimateBounds[ScoreSummary::kEstimateBins][2] = {
-        {0, 60}, {60, 75}, {75, 180}};
+    constexpr double kEstimateUpTo[ScoreSummary::kEstimateBins] = {60, 75, 180};
     for (int b = 0; b < ScoreSummary::kEstimateBins; ++b)
-        s_.estimates_by_angle[size_t(b)].lo_deg = kEstimateBounds[b][0],
-        s_.estimates_by_angle[size_t(b)].hi_deg = kEstimateBounds[b][1];
+        s_.estimates_by_angle[size_t(b)].hi_deg = kEstimateUpTo[b];
     add(f0, gt0);
     return {};
 }

@@ -1015,7 +1015,7 @@ Status refine_xcorners(const cv::Mat& gray8, const std::vector<cv::Point2f>& pre
             continue;  // outside_image
         // Strongest response in the window (first in raster order on a tie). Lane blocks of
         // kLanes pixels along each row where they fit in the image: cheaper than scalar rings
-        // (a window wider than one block takes two).
+        // (a window wider than one block takes another block, or scalar rings for a few pixels).
         const int lane_end = w - p.ring_radius_px - 1;  // a block at x: x + kLanes <= this
         int32_t best = std::numeric_limits<int32_t>::min();
         int bx = x0;

@@ -52,7 +52,7 @@ struct AngleBin {
 // The estimates (state 1 one view, state 2 interpolated) by the viewing angle of the corner they
 // stand for (the larger of the two views, seen or not): <=60, 60-75, beyond 75 degrees.
 struct EstimateBin {
-    double lo_deg = 0, hi_deg = 0;    // (lo, hi]; the first bin includes 0, the last is open
+    double hi_deg = 0;  // up to and including; from the previous bin's; the last takes the rest
     std::array<uint64_t, 2> count{};  // vertex-frames in state 1, state 2
     std::array<double, 2> sum2_mm2{};
     double rmse_mm(int state) const {
