@@ -1,6 +1,7 @@
 # SPDX-License-Identifier: Apache-2.0
 # Mirrors core's rooms (core/CMakeLists.txt): tests/core/<room>/test_<subject>.cpp links that room.
 skincap_test(test_core_base_result SOURCES base/test_result.cpp LIBS skincap_core_base)
+skincap_test(test_core_base_mesh SOURCES base/test_mesh.cpp LIBS skincap_core_base)
 skincap_test(test_core_track_triangulation SOURCES track/test_triangulation.cpp LIBS skincap_core_track)
 skincap_test(test_core_io_ply SOURCES io/test_ply.cpp LIBS skincap_core_io)
 skincap_test(test_core_capture_frame_pairing SOURCES capture/test_frame_pairing.cpp LIBS skincap_core_capture)

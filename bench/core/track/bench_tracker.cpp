@@ -5,6 +5,8 @@
 // triangulatePoints). One thread. The fabric has 5.8 mm squares so that about 800 corners fill the
 // view.
 //   build/host/bench/bench_tracker
+//   taskset -c 1 build/host/bench/bench_tracker --benchmark_filter='CoreTrackStereoFrame$|OpenCV'
+//       (pinned to one core: two binaries compared in turns on a small VM vary far less)
 //   valgrind --tool=callgrind --toggle-collect='skincap::core::Tracker::track*'
 //       build/host/bench/bench_tracker --benchmark_filter='CoreTrackStereoFrame/iterations'
 //   valgrind --tool=callgrind --toggle-collect='*BM_OpenCVPipeline*'

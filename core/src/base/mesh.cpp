@@ -1,20 +1,52 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "skincap/core/base/mesh.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <map>
 #include <utility>
+#include <vector>
 
 namespace skincap::core {
 
 MeshTopology MeshTopology::from_grid(std::vector<cv::Point2i> grid_uv) {
     MeshTopology t;
     t.grid_uv = std::move(grid_uv);
-    std::map<std::pair<int, int>, int32_t> index;
+    // (u, v) -> vertex: a dense table over the grid's bounding box where that is small (a lattice
+    // is compact; the tracker rebuilds it whenever corners join), else an ordered map. The last
+    // vertex of a repeated (u, v) wins in both.
+    int u0 = 0, u1 = -1, v0 = 0, v1 = -1;
     for (size_t i = 0; i < t.grid_uv.size(); ++i) {
-        index[{t.grid_uv[i].x, t.grid_uv[i].y}] = static_cast<int32_t>(i);
+        const cv::Point2i& g = t.grid_uv[i];
+        if (i == 0) {
+            u0 = u1 = g.x;
+            v0 = v1 = g.y;
+        }
+        u0 = std::min(u0, g.x), u1 = std::max(u1, g.x);
+        v0 = std::min(v0, g.y), v1 = std::max(v1, g.y);
+    }
+    const int64_t cols = int64_t(u1) - u0 + 1, rows = int64_t(v1) - v0 + 1;
+    const int64_t cells = 8 * int64_t(t.grid_uv.size()) + 4096;  // (each side first: no overflow)
+    const bool dense = !t.grid_uv.empty() && cols <= cells && rows <= cells && cols * rows <= cells;
+    std::vector<int32_t> table;
+    std::map<std::pair<int, int>, int32_t> index;
+    if (dense) {
+        table.assign(size_t(cols * rows), -1);
+        for (size_t i = 0; i < t.grid_uv.size(); ++i)
+            table[size_t((int64_t(t.grid_uv[i].y) - v0) * cols + (int64_t(t.grid_uv[i].x) - u0))] =
+                static_cast<int32_t>(i);
+    } else {
+        for (size_t i = 0; i < t.grid_uv.size(); ++i)
+            index[{t.grid_uv[i].x, t.grid_uv[i].y}] = static_cast<int32_t>(i);
     }
     auto find = [&](int u, int v) -> int32_t {
+        if (dense) {
+            const int64_t du = int64_t(u) - u0, dv = int64_t(v) - v0;
+            if (du < 0 || du >= cols || dv < 0 || dv >= rows)
+                return -1;
+            return table[size_t(dv * cols + du)];
+        }
         auto it = index.find({u, v});
         return it == index.end() ? -1 : it->second;
     };

@@ -126,13 +126,22 @@ struct Ring {
     // The inner and outer rings in 1/256 px (whole pixels x 256 for radius 5 and 10).
     int32_t inner_x[16], inner_y[16];
     int32_t outer_x[16], outer_y[16];
+    // Whole-pixel inner and outer rings (radius 5 and 10) as pointer offsets too: sampled with the
+    // ring's own bilinear weights, the same values without a pointer computed per sample.
+    bool whole_px;
+    ptrdiff_t inner_off[16], outer_off[16];
 };
 
 Ring make_ring(int radius, ptrdiff_t step) {
-    Ring r{&ring_def(radius), step, {}, {}, {}, {}, {}};
+    Ring r{&ring_def(radius), step, {}, {}, {}, {}, {}, false, {}, {}};
     const int up = kXCornerPosBits - r.def->sub_bits;
+    r.whole_px = r.def->sub_bits == 0;
     for (int n = 0; n < 16; ++n) {
         r.off[n] = r.def->dy[n] * step + r.def->dx[n];
+        if (r.whole_px) {
+            r.inner_off[n] = r.def->idy[n] * step + r.def->idx[n];
+            r.outer_off[n] = r.def->ody[n] * step + r.def->odx[n];
+        }
         r.inner_x[n] = r.def->idx[n] * (1 << up);
         r.inner_y[n] = r.def->idy[n] * (1 << up);
         r.outer_x[n] = r.def->odx[n] * (1 << up);
@@ -307,8 +316,13 @@ XCornerReject check_ring(const cv::Mat& img, int32_t x_q8, int32_t y_q8, const R
     int32_t sum = 0, sum_in = 0, sum_out = 0;
     for (int n = 0; n < 16; ++n) {
         v[n] = bilinear(c, ring.off[n], step, fx, fy);
-        vin[n] = bilinear_at(img, x_q8 + ring.inner_x[n], y_q8 + ring.inner_y[n]);
-        vout[n] = bilinear_at(img, x_q8 + ring.outer_x[n], y_q8 + ring.outer_y[n]);
+        if (ring.whole_px) {
+            vin[n] = bilinear(c, ring.inner_off[n], step, fx, fy);
+            vout[n] = bilinear(c, ring.outer_off[n], step, fx, fy);
+        } else {
+            vin[n] = bilinear_at(img, x_q8 + ring.inner_x[n], y_q8 + ring.inner_y[n]);
+            vout[n] = bilinear_at(img, x_q8 + ring.outer_x[n], y_q8 + ring.outer_y[n]);
+        }
         sum += v[n];
         sum_in += vin[n];
         sum_out += vout[n];
@@ -980,6 +994,51 @@ Status detect_xcorners(const cv::Mat& gray8, const XCornerParams& params,
     return detect_xcorners(gray8, params, out, ws);
 }
 
+// The strongest response in the window [x0, x1] x [y0, y1] (first in raster order on a tie).
+// Lane blocks of kLanes pixels along each row where they fit in the image: cheaper than scalar
+// rings (a window wider than one block takes another block, or scalar rings for a few pixels).
+struct WindowPeak {
+    int x = 0, y = 0;
+    int32_t response = std::numeric_limits<int32_t>::min();
+};
+// lane_end: a block at x needs x + kLanes <= lane_end (its ring inside the image).
+WindowPeak window_peak(const cv::Mat& gray8, const Ring& ring, int lane_end, int x0, int x1, int y0,
+                       int y1, int16_t* lanes) {
+    WindowPeak best{x0, y0};
+    for (int y = y0; y <= y1; ++y) {
+        const uint8_t* row = gray8.ptr<uint8_t>(y);
+        for (int xs = x0; xs <= x1; xs += kLanes) {
+            const int xe = std::min(x1, xs + kLanes - 1);
+            // (A remainder of a few pixels costs less in scalar rings than a whole block.)
+            if (xe - xs >= 4 && xs + kLanes <= lane_end) {
+                response_lanes<kLanes>(row + xs, ring, lanes);
+                // Lanes past the window cannot win; the block's maximum (a vector reduction)
+                // decides whether its pixels need looking at, the first of them wins a tie.
+                for (int k = xe - xs + 1; k < kLanes; ++k)
+                    lanes[k] = std::numeric_limits<int16_t>::min();
+                const int32_t m = block_max(lanes);
+                if (m > best.response) {
+                    int k = 0;
+                    while (lanes[k] != m)
+                        ++k;
+                    best = {xs + k, y, m};
+                }
+                continue;
+            }
+            for (int x = xs; x <= xe; ++x) {
+                const int32_t r = response_at(row + x, ring);
+                if (r > best.response)
+                    best = {x, y, r};
+            }
+        }
+    }
+    return best;
+}
+
+// The near window's radius [px]: a 5 x 5 window whose inner 3 x 3 holds the corner when the
+// prediction is within a pixel of it.
+constexpr int kNearRadius_px = 2;
+
 Status refine_xcorners(const cv::Mat& gray8, const std::vector<cv::Point2f>& predicted_px,
                        int search_radius_px, std::vector<XCornerFix>& out, const XCornerParams& p) {
     out.clear();
@@ -997,6 +1056,7 @@ Status refine_xcorners(const cv::Mat& gray8, const std::vector<cv::Point2f>& pre
     PairTable pairs;
     make_pair_table(p.refine_radius_px, pair_stride(p), pairs);
     int16_t lanes[kLanes];
+    const int lane_end = w - p.ring_radius_px - 1;
     for (size_t i = 0; i < predicted_px.size(); ++i) {
         XCornerFix& fix = out[i];
         fix = XCornerFix{};
@@ -1013,41 +1073,52 @@ Status refine_xcorners(const cv::Mat& gray8, const std::vector<cv::Point2f>& pre
         const int y1 = std::min(py + search_radius_px, h - margin - 1);
         if (x0 > x1 || y0 > y1)
             continue;  // outside_image
-        // Strongest response in the window (first in raster order on a tie). Lane blocks of
-        // kLanes pixels along each row where they fit in the image: cheaper than scalar rings
-        // (a window wider than one block takes another block, or scalar rings for a few pixels).
-        const int lane_end = w - p.ring_radius_px - 1;  // a block at x: x + kLanes <= this
-        int32_t best = std::numeric_limits<int32_t>::min();
-        int bx = x0;
-        int by = y0;
-        for (int y = y0; y <= y1; ++y) {
-            const uint8_t* row = gray8.ptr<uint8_t>(y);
-            for (int xs = x0; xs <= x1; xs += kLanes) {
-                const int xe = std::min(x1, xs + kLanes - 1);
-                // (A remainder of a few pixels costs less in scalar rings than a whole block.)
-                const bool block = xe - xs >= 4 && xs + kLanes <= lane_end;
-                if (block)
-                    response_lanes<kLanes>(row + xs, ring, lanes);
-                for (int x = xs; x <= xe; ++x) {
-                    const int32_t r = block ? lanes[x - xs] : response_at(row + x, ring);
-                    if (r > best) {
-                        best = r;
-                        bx = x;
-                        by = y;
+        // First the strongest response within kNearRadius_px of the prediction: where it is a
+        // local maximum (not on that small window's edge) and verifies, it is the corner (a
+        // prediction that good is the rule from the second tracked frame on; the small window
+        // is 5 rows of one lane block, the whole one 7 to 17 rows). Otherwise the strongest in the
+        // whole window, as before: on the tracker's takes the two pick the same corner.
+        WindowPeak near{};
+        bool near_tried = false;
+        XCornerReject near_reason = XCornerReject::none;
+        if (search_radius_px > kNearRadius_px) {
+            const int nx0 = std::max(px - kNearRadius_px, x0);
+            const int nx1 = std::min(px + kNearRadius_px, x1);
+            const int ny0 = std::max(py - kNearRadius_px, y0);
+            const int ny1 = std::min(py + kNearRadius_px, y1);
+            if (nx0 <= nx1 && ny0 <= ny1) {
+                near = window_peak(gray8, ring, lane_end, nx0, nx1, ny0, ny1, lanes);
+                if (near.x > nx0 && near.x < nx1 && near.y > ny0 && near.y < ny1 &&
+                    near.response >= p.min_response) {
+                    near_tried = true;
+                    XCorner xc;
+                    near_reason =
+                        verify_and_refine(gray8, near.x, near.y, near.response, ring, pairs, p, xc);
+                    if (near_reason == XCornerReject::none) {
+                        fix.reason = XCornerReject::none;
+                        fix.found = true;
+                        fix.corner = xc;
+                        continue;
                     }
                 }
             }
         }
-        fix.corner.x_q8 = bx * kXCornerPosScale;
-        fix.corner.y_q8 = by * kXCornerPosScale;
-        fix.corner.position_px = cv::Point2f(static_cast<float>(bx), static_cast<float>(by));
-        fix.corner.response = best;
-        if (best < p.min_response) {
+        const WindowPeak peak = window_peak(gray8, ring, lane_end, x0, x1, y0, y1, lanes);
+        fix.corner.x_q8 = peak.x * kXCornerPosScale;
+        fix.corner.y_q8 = peak.y * kXCornerPosScale;
+        fix.corner.position_px =
+            cv::Point2f(static_cast<float>(peak.x), static_cast<float>(peak.y));
+        fix.corner.response = peak.response;
+        if (peak.response < p.min_response) {
             fix.reason = XCornerReject::low_response;
             continue;
         }
+        if (near_tried && near.x == peak.x && near.y == peak.y) {
+            fix.reason = near_reason;  // the same peak, checked already
+            continue;
+        }
         XCorner xc;
-        fix.reason = verify_and_refine(gray8, bx, by, best, ring, pairs, p, xc);
+        fix.reason = verify_and_refine(gray8, peak.x, peak.y, peak.response, ring, pairs, p, xc);
         if (fix.reason == XCornerReject::none) {
             fix.found = true;
             fix.corner = xc;

@@ -174,9 +174,11 @@ Status detect_xcorners(const cv::Mat& gray8, const XCornerParams& params, std::v
 Status detect_xcorners(const cv::Mat& gray8, const XCornerParams& params,
                        std::vector<XCorner>& out);  // with a temporary workspace
 
-// Local refinement for a tracker: for each prediction, the strongest ring response within
-// +-search_radius_px (a square window around the rounded prediction) is checked and refined as in
-// detection. out is resized to predicted_px.size(), one fix per prediction, in order.
+// Local refinement for a tracker: for each prediction, the strongest ring response within +-2 px
+// of the rounded prediction, where it is a local maximum inside that window and passes the checks;
+// else the strongest within +-search_radius_px (a square window around the rounded prediction).
+// It is checked and refined as in detection. out is resized to predicted_px.size(), one fix per
+// prediction, in order.
 Status refine_xcorners(const cv::Mat& gray8, const std::vector<cv::Point2f>& predicted_px,
                        int search_radius_px, std::vector<XCornerFix>& out,
                        const XCornerParams& params = XCornerParams{});
