@@ -16,13 +16,9 @@ MeshTopology MeshTopology::from_grid(std::vector<cv::Point2i> grid_uv) {
     // (u, v) -> vertex: a dense table over the grid's bounding box where that is small (a lattice
     // is compact; the tracker rebuilds it whenever corners join), else an ordered map. The last
     // vertex of a repeated (u, v) wins in both.
-    int u0 = 0, u1 = -1, v0 = 0, v1 = -1;
-    for (size_t i = 0; i < t.grid_uv.size(); ++i) {
-        const cv::Point2i& g = t.grid_uv[i];
-        if (i == 0) {
-            u0 = u1 = g.x;
-            v0 = v1 = g.y;
-        }
+    const cv::Point2i first = t.grid_uv.empty() ? cv::Point2i() : t.grid_uv[0];
+    int u0 = first.x, u1 = first.x, v0 = first.y, v1 = first.y;
+    for (const cv::Point2i& g : t.grid_uv) {
         u0 = std::min(u0, g.x), u1 = std::max(u1, g.x);
         v0 = std::min(v0, g.y), v1 = std::max(v1, g.y);
     }

@@ -126,19 +126,17 @@ struct Ring {
     // The inner and outer rings in 1/256 px (whole pixels x 256 for radius 5 and 10).
     int32_t inner_x[16], inner_y[16];
     int32_t outer_x[16], outer_y[16];
-    // Whole-pixel inner and outer rings (radius 5 and 10) as pointer offsets too: sampled with the
-    // ring's own bilinear weights, the same values without a pointer computed per sample.
-    bool whole_px;
+    // Whole-pixel inner and outer rings (def->sub_bits 0: radius 5 and 10) as pointer offsets too:
+    // sampled with the ring's own bilinear weights, the same values without a pointer per sample.
     ptrdiff_t inner_off[16], outer_off[16];
 };
 
 Ring make_ring(int radius, ptrdiff_t step) {
-    Ring r{&ring_def(radius), step, {}, {}, {}, {}, {}, false, {}, {}};
+    Ring r{&ring_def(radius), step, {}, {}, {}, {}, {}, {}, {}};
     const int up = kXCornerPosBits - r.def->sub_bits;
-    r.whole_px = r.def->sub_bits == 0;
     for (int n = 0; n < 16; ++n) {
         r.off[n] = r.def->dy[n] * step + r.def->dx[n];
-        if (r.whole_px) {
+        if (r.def->sub_bits == 0) {
             r.inner_off[n] = r.def->idy[n] * step + r.def->idx[n];
             r.outer_off[n] = r.def->ody[n] * step + r.def->odx[n];
         }
@@ -314,9 +312,10 @@ XCornerReject check_ring(const cv::Mat& img, int32_t x_q8, int32_t y_q8, const R
     const ptrdiff_t step = ring.step;
     int32_t v[16], vin[16], vout[16];
     int32_t sum = 0, sum_in = 0, sum_out = 0;
+    const bool whole_px = ring.def->sub_bits == 0;
     for (int n = 0; n < 16; ++n) {
         v[n] = bilinear(c, ring.off[n], step, fx, fy);
-        if (ring.whole_px) {
+        if (whole_px) {
             vin[n] = bilinear(c, ring.inner_off[n], step, fx, fy);
             vout[n] = bilinear(c, ring.outer_off[n], step, fx, fy);
         } else {
