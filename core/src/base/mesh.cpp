@@ -10,15 +10,32 @@
 
 namespace skincap::core {
 
-MeshTopology MeshTopology::from_grid(std::vector<cv::Point2i> grid_uv) {
+namespace {
+
+int wrap_axis(int x, int period) {
+    if (period <= 0)
+        return x;
+    const int r = int(int64_t(x) % period);
+    return r < 0 ? r + period : r;
+}
+
+}  // namespace
+
+cv::Point2i MeshTopology::wrapped(cv::Point2i uv) const {
+    return {wrap_axis(uv.x, period.x), wrap_axis(uv.y, period.y)};
+}
+
+MeshTopology MeshTopology::from_grid(std::vector<cv::Point2i> grid_uv, cv::Point2i period) {
     MeshTopology t;
     t.grid_uv = std::move(grid_uv);
+    t.period = {period.x >= kMinGridPeriod ? period.x : 0, period.y >= kMinGridPeriod ? period.y : 0};
     // (u, v) -> vertex: a dense table over the grid's bounding box where that is small (a lattice
     // is compact; the tracker rebuilds it whenever corners join), else an ordered map. The last
-    // vertex of a repeated (u, v) wins in both.
-    const cv::Point2i first = t.grid_uv.empty() ? cv::Point2i() : t.grid_uv[0];
+    // vertex of a repeated (u, v) wins in both. Periodic axes are looked up wrapped.
+    const cv::Point2i first = t.grid_uv.empty() ? cv::Point2i() : t.wrapped(t.grid_uv[0]);
     int u0 = first.x, u1 = first.x, v0 = first.y, v1 = first.y;
-    for (const cv::Point2i& g : t.grid_uv) {
+    for (const cv::Point2i& g0 : t.grid_uv) {
+        const cv::Point2i g = t.wrapped(g0);
         u0 = std::min(u0, g.x), u1 = std::max(u1, g.x);
         v0 = std::min(v0, g.y), v1 = std::max(v1, g.y);
     }
@@ -29,14 +46,20 @@ MeshTopology MeshTopology::from_grid(std::vector<cv::Point2i> grid_uv) {
     std::map<std::pair<int, int>, int32_t> index;
     if (dense) {
         table.assign(size_t(cols * rows), -1);
-        for (size_t i = 0; i < t.grid_uv.size(); ++i)
-            table[size_t((int64_t(t.grid_uv[i].y) - v0) * cols + (int64_t(t.grid_uv[i].x) - u0))] =
+        for (size_t i = 0; i < t.grid_uv.size(); ++i) {
+            const cv::Point2i g = t.wrapped(t.grid_uv[i]);
+            table[size_t((int64_t(g.y) - v0) * cols + (int64_t(g.x) - u0))] =
                 static_cast<int32_t>(i);
+        }
     } else {
-        for (size_t i = 0; i < t.grid_uv.size(); ++i)
-            index[{t.grid_uv[i].x, t.grid_uv[i].y}] = static_cast<int32_t>(i);
+        for (size_t i = 0; i < t.grid_uv.size(); ++i) {
+            const cv::Point2i g = t.wrapped(t.grid_uv[i]);
+            index[{g.x, g.y}] = static_cast<int32_t>(i);
+        }
     }
-    auto find = [&](int u, int v) -> int32_t {
+    auto find = [&](int u0_, int v0_) -> int32_t {
+        const cv::Point2i w = t.wrapped({u0_, v0_});
+        const int u = w.x, v = w.y;
         if (dense) {
             const int64_t du = int64_t(u) - u0, dv = int64_t(v) - v0;
             if (du < 0 || du >= cols || dv < 0 || dv >= rows)

@@ -3,6 +3,7 @@
 // together.
 #include "skincap/core/io/take.hpp"
 #include "skincap/core/io/calibration_file.hpp"
+#include "skincap/core/base/mesh.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -57,6 +58,18 @@ Result<FabricInfo> parse_fabric_yaml(std::string_view text, const std::string& f
             return key_error(file, "square_mm", "must be > 0, got " + std::to_string(*v));
         FabricInfo fabric;
         fabric.square_mm = *v;
+        // Optional: absent in takes from before the seam, and on an open fabric.
+        const cv::FileNode around = storage["around_squares"];
+        if (!around.empty()) {
+            Result<int64_t> n = yaml_int(around, file, "around_squares", 0, 32767);
+            if (!n)
+                return n.error();
+            if (*n != 0 && *n < kMinGridPeriod)
+                return key_error(file, "around_squares",
+                                 "must be 0 (open) or >= " + std::to_string(kMinGridPeriod) +
+                                     ", got " + std::to_string(*n));
+            fabric.around_squares = int(*n);
+        }
         return fabric;
     });
 }
@@ -67,11 +80,19 @@ Result<std::string> format_fabric_yaml(const FabricInfo& fabric, const std::stri
                           file + ": key 'square_mm' must be finite and > 0, got " +
                               std::to_string(fabric.square_mm));
     }
+    if (fabric.around_squares != 0 &&
+        (fabric.around_squares < kMinGridPeriod || fabric.around_squares > 32767)) {
+        return make_error(Errc::invalid_argument,
+                          file + ": key 'around_squares' must be 0 or 3..32767, got " +
+                              std::to_string(fabric.around_squares));
+    }
     try {
         cv::FileStorage storage(".yml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY |
                                             cv::FileStorage::FORMAT_YAML);
         storage.writeComment("skincap fabric (docs/take-format.md): checker square at rest [mm]");
         storage << "square_mm" << fabric.square_mm;
+        if (fabric.around_squares > 0)
+            storage << "around_squares" << fabric.around_squares;
         return release_yaml(storage, file);
     } catch (const cv::Exception& e) {
         return make_error(Errc::internal, file + ": YAML writing failed: " + cv_error_text(e));

@@ -27,12 +27,22 @@ struct MeshTopology {
     std::vector<cv::Point2i> grid_uv;                // integer grid coordinates, one per vertex
     std::vector<std::array<int32_t, 4>> neighbours;  // 4-neighbours (+u, +v, -u, -v), -1 where none
     std::vector<std::array<uint32_t, 4>> quads;      // faces, counter-clockwise in (u,v)
+    // A fabric closed on itself (a sleeve's seam): where period.x > 0, (u, v) and (u + period.x, v)
+    // are the same corner, so the grid's neighbours and faces continue across the seam; the same
+    // for period.y and v. 0: open along that axis. A period is 0 or at least kMinGridPeriod.
+    cv::Point2i period{0, 0};
 
     size_t vertex_count() const { return grid_uv.size(); }
 
-    // Builds neighbours and quads from grid coordinates (a quad wherever all four corners exist).
-    static MeshTopology from_grid(std::vector<cv::Point2i> grid_uv);
+    // Builds neighbours and quads from grid coordinates (a quad wherever all four corners exist),
+    // across the seam where the grid is periodic. A period below kMinGridPeriod counts as 0.
+    static MeshTopology from_grid(std::vector<cv::Point2i> grid_uv, cv::Point2i period = {0, 0});
+    // The grid coordinate u (axis 0) or v (axis 1) on the seam's periodic axis brought into
+    // [0, period) (unchanged where that axis is open): two corners are the same where their
+    // wrapped coordinates are.
+    cv::Point2i wrapped(cv::Point2i uv) const;
 };
+constexpr int kMinGridPeriod = 3;  // a closed grid of fewer squares around has no quads of its own
 
 struct FrameReport {
     std::array<uint32_t, kVertexStateCount> state_counts{};

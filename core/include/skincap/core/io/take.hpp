@@ -20,6 +20,9 @@ namespace skincap::core {
 
 struct FabricInfo {
     double square_mm = 20.0;  // checker square size at rest [mm]
+    // Squares around a sleeve whose grid closes on itself (its seam: the fabric's grid continues
+    // across it, one grid axis wraps with this period); 0: an open fabric. 0 or >= 3.
+    int around_squares = 0;
 };
 
 // Per-frame metadata (frames.csv). Optional in a take: without it, only `index` is known.
