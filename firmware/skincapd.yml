@@ -70,6 +70,7 @@ panel:                     # push button and status LED on the box (README, Hard
   rest_countdown_s: 0      # a short press captures the rest pose after this many seconds
 
 fabric_square_mm: 20          # the suit's checker square at rest (hardware; sim uses sim.square_mm)
+fabric_around_squares: 0      # squares once around a sleeve closed on itself (its seam); 0: open
 state_dir: /var/lib/skincap   # rest_model.yml, tracker_state.yml: a restart resumes tracking
 record_dir: ""                # takes (take format) go below this folder; "": the box cannot record
 record_at_start: false        # record a take named BOX_NAME-UTCSTAMP from start to stop (--record)

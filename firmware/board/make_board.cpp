@@ -47,6 +47,7 @@ Result<std::unique_ptr<hal::Board>> make_device_board(const DaemonConfig& cfg) {
     dc.train = hal::PulseTrain{cfg.trigger.rate_hz, cfg.cameras.exposure_us, cfg.max_frames};
     dc.calibration = *c;
     dc.fabric.square_mm = cfg.fabric_square_mm;
+    dc.fabric.around_squares = cfg.fabric_around_squares;
     auto b = hal::device::DeviceBoard::open(dc);
     if (!b)
         return b.error();

@@ -10,6 +10,8 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "skincap/core/base/mesh.hpp"
+
 namespace skincap::firmware {
 namespace {
 
@@ -265,6 +267,14 @@ DaemonConfig parse(const YAML::Node& root) {
          {"fabric_square_mm",
           [&](const YAML::Node& n, const std::string& k) {
               c.fabric_square_mm = real(n, k, 1, 100);
+          }},
+         {"fabric_around_squares",
+          [&](const YAML::Node& n, const std::string& k) {
+              const uint32_t a = u32(n, k, 0, 32767);
+              if (a != 0 && a < uint32_t(core::kMinGridPeriod))
+                  throw Bad{k, "must be 0 (an open fabric) or at least 3, got " +
+                                   std::to_string(a)};
+              c.fabric_around_squares = int(a);
           }},
          {"state_dir",
           [&](const YAML::Node& n, const std::string& k) {

@@ -102,6 +102,10 @@ std::unique_ptr<core::Tracker> RestCapture::try_pair(const hal::StereoFrame& p) 
     std::string error;
     core::RestFailure failure = core::RestFailure::unknown;
     if (r) {
+        if (auto s = core::close_around(*r, fabric_.around_squares); !s)
+            r = s.error();
+    }
+    if (r) {
         auto t = core::Tracker::create(*r, calib_, {});
         if (t)
             fresh = std::move(*t);

@@ -98,6 +98,8 @@ int run(const Args& a) {
         if (!r)
             throw std::runtime_error("rest pose (frame 0): " + r.error().message);
         rest = std::move(*r);
+        if (auto s = core::close_around(rest, take.fabric().around_squares); !s)
+            throw std::runtime_error(a.take + "/fabric.yml: " + s.error().message);
         std::fprintf(stderr,
                      "rest pose: %zu/%zu corners detected, %zu/%zu in the lattices, %zu vertices; "
                      "mu %.2f mm, sigma %.2f mm (fabric %.2f mm squares)\n",

@@ -245,4 +245,60 @@ Result<RestModel> build_rest_model(const std::array<std::vector<LatticePoint>, 2
     return m;
 }
 
+Status close_around(RestModel& model, int around_squares) {
+    if (around_squares == 0)
+        return {};
+    if (around_squares < kMinGridPeriod || !model.topology)
+        return make_error(Errc::invalid_argument,
+                          "fabric around_squares " + std::to_string(around_squares) +
+                              ": must be 0 (open) or at least " + std::to_string(kMinGridPeriod));
+    const MeshTopology& T = *model.topology;
+    const auto& X = model.rest_pos_mm;
+    // Mean turn of the grid lines along each axis: the angle between consecutive edges.
+    double turn[2] = {0, 0};
+    size_t count[2] = {0, 0};
+    int lo[2] = {0, 0}, hi[2] = {0, 0};
+    for (size_t i = 0; i < T.vertex_count(); ++i) {
+        for (int a = 0; a < 2; ++a) {
+            const int c = a == 0 ? T.grid_uv[i].x : T.grid_uv[i].y;
+            lo[a] = i == 0 ? c : std::min(lo[a], c);
+            hi[a] = i == 0 ? c : std::max(hi[a], c);
+            const int32_t f = T.neighbours[i][size_t(a)], b = T.neighbours[i][size_t(a + 2)];
+            if (f < 0 || b < 0)
+                continue;
+            const cv::Point3d e1 = cv::Point3d(X[i] - X[size_t(b)]);
+            const cv::Point3d e2 = cv::Point3d(X[size_t(f)] - X[i]);
+            const double n = std::sqrt(e1.dot(e1) * e2.dot(e2));
+            if (!(n > 0))
+                continue;
+            turn[a] += std::acos(std::clamp(e1.dot(e2) / n, -1.0, 1.0));
+            ++count[a];
+        }
+    }
+    if (count[0] == 0 || count[1] == 0)
+        return make_error(Errc::invalid_argument,
+                          "fabric around_squares: the rest lattice has no grid line of three "
+                          "corners along each axis to tell which one goes around the sleeve");
+    const double t0 = turn[0] / double(count[0]), t1 = turn[1] / double(count[1]);
+    // On a sleeve the line around turns by square / radius (0.4 rad for 20 mm squares on a 45 mm
+    // arm), the line along it by its bend: twice as much is a clear difference.
+    const int axis = t0 > 2 * t1 ? 0 : t1 > 2 * t0 ? 1 : -1;
+    if (axis < 0)
+        return make_error(Errc::invalid_argument,
+                          "fabric around_squares: the rest pose's grid lines turn alike along "
+                          "both axes (" +
+                              std::to_string(t0) + " and " + std::to_string(t1) +
+                              " rad a square): which one goes around the sleeve is unclear");
+    if (hi[axis] - lo[axis] + 1 > around_squares)
+        return make_error(Errc::invalid_argument,
+                          "fabric around_squares " + std::to_string(around_squares) +
+                              ": the rest lattice spans " + std::to_string(hi[axis] - lo[axis] + 1) +
+                              " squares around, more than the sleeve has");
+    cv::Point2i period(0, 0);
+    (axis == 0 ? period.x : period.y) = around_squares;
+    std::vector<cv::Point2i> uv = T.grid_uv;
+    model.topology = std::make_shared<MeshTopology>(MeshTopology::from_grid(std::move(uv), period));
+    return {};
+}
+
 }  // namespace skincap::core

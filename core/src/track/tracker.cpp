@@ -119,6 +119,9 @@ struct Tracker::Impl {
     std::shared_ptr<const MeshTopology> topo;
     std::unordered_set<int64_t> known;             // uv keys of the topology
     std::unordered_map<int64_t, size_t> index_of;  // uv key -> vertex
+    // The key of a grid corner: wrapped across a closed sleeve's seam (the rest model's period),
+    // so that the corner the lattice reaches going around is the one it started from.
+    int64_t key(cv::Point2i uv) const { return uv_key(topo->wrapped(uv)); }
     // Each vertex's track, carried from frame to frame. Indexed by vertex (the topology's order);
     // positions in the left camera's frame.
     struct VertexTrack {
@@ -540,7 +543,7 @@ void Tracker::Impl::retry_view(int v, const cv::Mat& img) {
             int cnt = 0;
             for (int dv = -2; dv <= 2; ++dv) {
                 for (int du = -2; du <= 2; ++du) {
-                    auto it = index_of.find(uv_key(uv + cv::Point2i(du, dv)));
+                    auto it = index_of.find(key(uv + cv::Point2i(du, dv)));
                     if ((du == 0 && dv == 0) || it == index_of.end() || !ok(it->second))
                         continue;
                     const cv::Point2f q = fx[it->second].corner.position_px;
@@ -687,8 +690,8 @@ Result<std::unique_ptr<Tracker>> Tracker::create(const RestModel& rest,
     m->topo = rest.topology;
     const size_t n = rest.topology->vertex_count();
     for (size_t i = 0; i < n; ++i) {
-        m->known.insert(uv_key(rest.topology->grid_uv[i]));
-        m->index_of[uv_key(rest.topology->grid_uv[i])] = i;
+        m->known.insert(m->key(rest.topology->grid_uv[i]));
+        m->index_of[m->key(rest.topology->grid_uv[i])] = i;
         const cv::Point2f p[2] = {rest.rest_px[0][i], rest.rest_px[1][i]};
         const int8_t polarity[2] = {rest.polarity[0][i], rest.polarity[1][i]};
         const uint16_t angle[2] = {kNoAngle, kNoAngle};
@@ -1348,7 +1351,7 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
             if (T.neighbours[i][size_t(k)] >= 0)
                 continue;
             const cv::Point2i uv = T.grid_uv[i] + kStep[k];
-            if (known.count(uv_key(uv)) || !ext_proposed.insert(uv_key(uv)))
+            if (known.count(key(uv)) || !ext_proposed.insert(key(uv)))
                 continue;
             const int32_t back = T.neighbours[i][size_t((k + 2) % 4)];
             if (!valid(back)) {
@@ -1506,7 +1509,7 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
         // and it must not be a corner the lattice has already (a lattice that wrapped around).
         bool consistent = true;
         for (int k = 0; k < 4 && consistent; ++k) {
-            auto it = index_of.find(uv_key(props[p].uv + kStep[k]));
+            auto it = index_of.find(key(props[p].uv + kStep[k]));
             if (it == index_of.end() || it->second == from || !cur.valid[it->second])
                 continue;
             consistent = edge_fits(dist(X, vt.pos_last_mm[it->second]), k);
@@ -1523,15 +1526,15 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
         if (grid.empty())
             grid = T.grid_uv;
         grid.push_back(props[p].uv);
-        known.insert(uv_key(props[p].uv));
-        index_of[uv_key(props[p].uv)] = vt.pos_last_mm.size();
+        known.insert(key(props[p].uv));
+        index_of[key(props[p].uv)] = vt.pos_last_mm.size();
         add_vertex(X, at, polarity, angle);
         cur.valid.push_back(1);  // a border corner for the next pass
     }
     if (grid.empty())
         return 0;
     const size_t joined = grid.size() - n;
-    topo = std::make_shared<MeshTopology>(MeshTopology::from_grid(std::move(grid)));
+    topo = std::make_shared<MeshTopology>(MeshTopology::from_grid(std::move(grid), T.period));
     return joined;
 }
 
@@ -1583,7 +1586,7 @@ Status Tracker::restore(const TrackerSnapshot& s) {
                           "or the tracker has tracked already");
     std::unordered_set<int64_t> seen;
     for (size_t i = 0; i < n; ++i) {
-        if (!seen.insert(uv_key(s.grid_uv[i])).second)
+        if (!seen.insert(m.key(s.grid_uv[i])).second)
             return make_error(Errc::invalid_argument,
                               "tracker snapshot: grid corner (" + std::to_string(s.grid_uv[i].x) +
                                   "," + std::to_string(s.grid_uv[i].y) + ") twice");
@@ -1604,14 +1607,14 @@ Status Tracker::restore(const TrackerSnapshot& s) {
         const int8_t polarity[2] = {s.polarity[0][i], s.polarity[1][i]};
         const uint16_t angle[2] = {s.bright[0][i], s.bright[1][i]};
         m.add_vertex(cv::Point3d(s.pos_mm[i]), p, polarity, angle);
-        m.known.insert(uv_key(s.grid_uv[i]));
-        m.index_of[uv_key(s.grid_uv[i])] = i;
+        m.known.insert(m.key(s.grid_uv[i]));
+        m.index_of[m.key(s.grid_uv[i])] = i;
         m.vt.state_last[i] = s.state[i];
         for (size_t v = 0; v < 2; ++v)
             m.vt.view[v].found[i] = s.found[v][i] ? 1 : 0;
     }
     if (n != rest_n)
-        m.topo = std::make_shared<MeshTopology>(MeshTopology::from_grid(s.grid_uv));
+        m.topo = std::make_shared<MeshTopology>(MeshTopology::from_grid(s.grid_uv, m.topo->period));
     m.prev_img[0].release();
     m.prev_img[1].release();
     m.frames = s.frames;

@@ -128,5 +128,45 @@ TEST(RestModel, WrongSquareSizeOrNoFabricFails) {
     EXPECT_EQ(rest_failure(empty.error()), RestFailure::no_fabric);
 }
 
+// close_around finds the axis that goes around a sleeve from the rest pose's 3D grid lines and
+// sets the topology's period there; a flat patch, a period too small for the rest lattice, or one
+// below 3 is refused.
+TEST(RestModel, CloseAroundPicksTheAxisThatTurns) {
+    auto sleeve = [](bool around_v, double radius_mm, int span, int rows) {
+        RestModel m;
+        std::vector<cv::Point2i> uv;
+        for (int a = -2; a < span - 2; ++a)
+            for (int b = 0; b < rows; ++b) {
+                const double th = a * 20.0 / 45.0;  // 20 mm squares on a 45 mm sleeve
+                uv.push_back(around_v ? cv::Point2i(b, a) : cv::Point2i(a, b));
+                m.rest_pos_mm.emplace_back(
+                    radius_mm > 0 ? float(radius_mm * std::sin(th)) : float(a * 20.0),
+                    float(b * 20.0),
+                    radius_mm > 0 ? float(1000.0 - radius_mm * std::cos(th)) : 1000.f);
+            }
+        m.topology = std::make_shared<MeshTopology>(MeshTopology::from_grid(uv));
+        return m;
+    };
+    RestModel u_round = sleeve(false, 45.0, 7, 6);
+    ASSERT_TRUE(close_around(u_round, 14));
+    EXPECT_EQ(u_round.topology->period, cv::Point2i(14, 0));
+    RestModel v_round = sleeve(true, 45.0, 7, 6);
+    ASSERT_TRUE(close_around(v_round, 14));
+    EXPECT_EQ(v_round.topology->period, cv::Point2i(0, 14));
+    RestModel open = sleeve(false, 45.0, 7, 6);
+    ASSERT_TRUE(close_around(open, 0));
+    EXPECT_EQ(open.topology->period, cv::Point2i(0, 0));
+
+    RestModel flat = sleeve(false, 0.0, 7, 6);
+    auto e = close_around(flat, 14);
+    ASSERT_FALSE(e);
+    EXPECT_NE(e.error().message.find("unclear"), std::string::npos) << e.error().message;
+    RestModel wide = sleeve(false, 45.0, 7, 6);
+    e = close_around(wide, 6);
+    ASSERT_FALSE(e);
+    EXPECT_NE(e.error().message.find("spans 7"), std::string::npos) << e.error().message;
+    EXPECT_FALSE(close_around(wide, 2));
+}
+
 }  // namespace
 }  // namespace skincap::core

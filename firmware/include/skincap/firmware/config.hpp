@@ -111,6 +111,8 @@ struct DaemonConfig {
     ControlSection control;
     PanelSection panel;
     double fabric_square_mm = 20.0;  // the suit's checker square at rest (hardware) [mm]
+    // Squares once around a sleeve whose grid closes on itself (its seam); 0: an open fabric.
+    int fabric_around_squares = 0;
     std::filesystem::path state_dir = "/var/lib/skincap";  // rest model, tracking state
     std::filesystem::path record_dir;  // takes go below it ("": this box cannot record)
     bool record_at_start = false;      // a take named BOX-UTCSTAMP from start to stop

@@ -60,6 +60,15 @@ Result<RestModel> rest_model_from_images(const cv::Mat& left, const cv::Mat& rig
                                          const XCornerParams& xcorner, const RestParams& params,
                                          RestDiagnostics* diag = nullptr);
 
+// A sleeve whose grid closes on itself (fabric.yml around_squares > 0): sets the rest topology's
+// period on the grid axis that goes around, so that the lattice, growing as the arm turns, meets
+// the corners it started from across the seam instead of adding them again. The axis is the one
+// along which the rest pose's grid lines turn (by about 2 pi / around_squares a square; the lines
+// along the sleeve hardly turn). around_squares 0 leaves the model open. Errors
+// (invalid_argument): a period below 3; no grid line of three corners to tell the axes apart;
+// neither axis turning clearly more than the other; a rest lattice wider around than the period.
+Status close_around(RestModel& model, int around_squares);
+
 // Paper 6.1: D_i = mean distance of point i to its present neighbours; mu = mean D_i,
 // sigma = standard deviation of D_i, over points with at least one neighbour where valid[i].
 void edge_statistics(const MeshTopology& topo, const std::vector<cv::Point3f>& pos_mm,
