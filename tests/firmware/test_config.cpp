@@ -30,6 +30,7 @@ TEST(DaemonConfig, ShippedFileIsTheDefaults) {
     EXPECT_EQ(c->queues.pairs, d.queues.pairs);
     EXPECT_EQ(c->state_dir, d.state_dir);
     EXPECT_EQ(c->max_frames, d.max_frames);
+    EXPECT_EQ(c->fabric_around_squares, d.fabric_around_squares);
 }
 
 TEST(DaemonConfig, ReadsEveryKind) {
@@ -39,7 +40,7 @@ TEST(DaemonConfig, ReadsEveryKind) {
         "cameras: {left: imx296, exposure_us: 2000, gain: 2.5}\n"
         "trigger: {role: slave, line: 4, rate_hz: 30}\n"
         "stream: {destination: '239.1.2.3:9000', box_name: box2}\nqueues: {pairs: 2}\n"
-        "state_dir: /tmp/s\nrecord_dir: /tmp/r\nmax_frames: 100\n",
+        "state_dir: /tmp/s\nrecord_dir: /tmp/r\nmax_frames: 100\nfabric_around_squares: 15\n",
         "t.yml");
     ASSERT_TRUE(c.ok()) << c.error().message;
     EXPECT_EQ(c->backend, Backend::hardware);
@@ -59,6 +60,7 @@ TEST(DaemonConfig, ReadsEveryKind) {
     EXPECT_EQ(c->state_dir, "/tmp/s");
     EXPECT_EQ(c->record_dir, "/tmp/r");
     EXPECT_EQ(c->max_frames, 100u);
+    EXPECT_EQ(c->fabric_around_squares, 15);
     EXPECT_TRUE(parse_config("", "empty.yml").ok());  // all defaults
 }
 
@@ -90,6 +92,8 @@ TEST(DaemonConfig, RejectsBadValuesNamingTheKey) {
         {"sim: {readout_us: -1}\n", "sim.readout_us"},
         {"{{{\n", "t.yml: not valid YAML"},
         {"queues: {pairs: 12}\n", "queues.pairs: must be below cameras.buffers (12)"},
+        {"fabric_around_squares: 2\n", "fabric_around_squares: must be 0 (an open fabric) or at"},
+        {"fabric_around_squares: -4\n", "fabric_around_squares: must be in [0, 32767]"},
     };
     for (const auto& [yaml, want] : cases)
         EXPECT_NE(error_of(yaml).find(want), std::string::npos) << yaml << " -> " << error_of(yaml);

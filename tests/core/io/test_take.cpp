@@ -407,6 +407,18 @@ TEST(TakeReader, FabricYml) {
     auto r = TakeReader::open(dir);
     ASSERT_TRUE(r.ok()) << r.error().message;
     EXPECT_EQ((*r)->fabric().square_mm, 20.0);
+    EXPECT_EQ((*r)->fabric().around_squares, 0);  // absent: an open fabric
+
+    // A closed sleeve's period: 0 or at least 3 squares around.
+    write_text(dir / "fabric.yml", "square_mm: 20\naround_squares: 14\n");
+    r = TakeReader::open(dir);
+    ASSERT_TRUE(r.ok()) << r.error().message;
+    EXPECT_EQ((*r)->fabric().around_squares, 14);
+    for (const std::string v : {"2", "-1", "1.5", "abc", "40000"}) {
+        write_text(dir / "fabric.yml", "square_mm: 20\naround_squares: " + v + "\n");
+        e = open_error(dir);
+        EXPECT_THAT(e.message, HasSubstr("fabric.yml: key 'around_squares'")) << v;
+    }
 }
 
 TEST(TakeReader, TakeYmlVersion) {
@@ -1127,7 +1139,27 @@ TEST(TakeWriter, RefusesInvalidCalibrationOrFabricBeforeCreatingAnything) {
     w = TakeWriter::create(dir, sample_calibration(), f);
     ASSERT_FALSE(w.ok());
     EXPECT_THAT(w.error().message, HasSubstr("fabric.yml: key 'square_mm'"));
+    f = sample_fabric();
+    f.around_squares = 2;
+    w = TakeWriter::create(dir, sample_calibration(), f);
+    ASSERT_FALSE(w.ok());
+    EXPECT_THAT(w.error().message, HasSubstr("fabric.yml: key 'around_squares'"));
     EXPECT_FALSE(fs::exists(tmp.path() / "take.partial"));
+}
+
+TEST(TakeWriter, WritesAClosedSleevesPeriod) {
+    TempDir tmp;
+    const fs::path dir = tmp.path() / "take";
+    FabricInfo f = sample_fabric();
+    f.around_squares = 15;
+    auto w = TakeWriter::create(dir, sample_calibration(), f);
+    ASSERT_TRUE(w.ok()) << w.error().message;
+    ASSERT_TRUE((*w)->write_frame(sample_meta(0), pattern(0), pattern(1)).ok());
+    ASSERT_TRUE((*w)->finish().ok());
+    auto r = TakeReader::open(dir);
+    ASSERT_TRUE(r.ok()) << r.error().message;
+    EXPECT_EQ((*r)->fabric().around_squares, 15);
+    EXPECT_EQ((*r)->fabric().square_mm, f.square_mm);
 }
 
 TEST(TakeWriter, CreatesMissingParentDirectories) {

@@ -9,6 +9,9 @@
 // grid line at its curvature. Where squares are foreshortened (grazing angles) corners are found
 // with a smaller X-corner ring in a window within half a square; a corner whose predicted surface
 // faces away from a view is not looked for there (the front of a sleeve that turned it away).
+// On a closed sleeve (a rest model with a period, close_around) grid coordinates are taken across
+// the seam: the lattice, growing as the arm turns, meets the corners it started from there and
+// finds them again, with their identity, instead of adding them twice.
 #pragma once
 
 #include <array>
