@@ -6,7 +6,7 @@
 backend: sim
 
 sim:
-  scenario: occlusion      # rest, bulge, occlusion, fast, flexion
+  scenario: occlusion      # rest, bulge, occlusion, fast, flexion, seam
   seed: 3
   square_mm: 20            # checker square of the simulated suit at rest [mm]
   prerender_frames: 240    # rendered ahead of time, then played forwards and backwards

@@ -23,7 +23,7 @@ skincap=build/host/tools/skincap
 mkdir -p "$out"
 echo "| scenario | frames | state-0 RMSE [mm] | max [mm] | coverage | identity errors | state 1: n, RMSE [mm] | state 2: n, RMSE [mm] | re-acquired, mean delay [frames] | rest mu / sigma [mm] | true square [mm] | reported ≤60°: mean / worst | 60–70° | 70–75° | join delay [frames] | state-0 RMSE ≤60° / 60–70° / 70–75° [mm] |"
 echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
-for s in rest bulge fast flexion occlusion; do
+for s in rest bulge fast flexion occlusion seam; do
   $skincap sim --scenario "$s" --frames "$frames" --seed 3 --out "$out/$s-take" >/dev/null
   $skincap reconstruct --take "$out/$s-take" --out "$out/$s-mesh" >"$out/$s-reconstruct.log" 2>&1
   $skincap score --take "$out/$s-take" --recon "$out/$s-mesh" >"$out/$s-score.txt" 2>/dev/null

@@ -10,7 +10,8 @@
 set -uo pipefail
 [ $# -eq 2 ] || { sed -n 3,9p "$0"; exit 2; }
 ref=$1 out=$2 status=0
-for s in rest bulge fast flexion occlusion; do
+for s in rest bulge fast flexion occlusion seam; do
+  [ -d "$ref/$s-mesh" ] || [ -d "$out/$s-mesh" ] || continue  # in neither (seam: older outputs)
   [ -d "$ref/$s-mesh" ] && [ -d "$out/$s-mesh" ] || { echo "$s: missing in $ref or $out"; status=1; continue; }
   t=$(diff -rq "$ref/$s-take" "$out/$s-take" >/dev/null && echo same)
   m=$(diff -rq --exclude=report.csv "$ref/$s-mesh" "$out/$s-mesh" >/dev/null && echo same)

@@ -29,7 +29,9 @@ int run(const Args& a) {
     const core::TakeReader& take = **reader;
     if (!take.has_ground_truth())
         throw std::runtime_error(a.take + ": the take has no gt/ folder to score against");
-    core::Scorer scorer;
+    core::ScorerOptions options;
+    options.around_squares = take.fabric().around_squares;  // a closed sleeve: v wraps
+    core::Scorer scorer(options);
     Progress progress("score", take.frame_count());
     size_t i = 0;
     for (; i < take.frame_count(); ++i) {
@@ -57,6 +59,9 @@ int run(const Args& a) {
         throw std::runtime_error(a.recon + ": no frame_000000.ply");
     const core::ScoreSummary s = scorer.summary();
     std::printf("scored %llu frames of %s\n", (unsigned long long)s.frames, a.recon.c_str());
+    if (options.around_squares > 0)
+        std::printf("closed sleeve: %d squares around (the truth's v taken modulo %d)\n",
+                    options.around_squares, options.around_squares);
     std::printf("%-14s %12s %10s %10s %10s\n", "state", "vertex-frames", "RMSE mm", "mean mm",
                 "max mm");
     const char* names[] = {"0 two views", "1 one view", "2 interpolated", "3 lost"};

@@ -215,6 +215,8 @@ void render_view(const Model& m, int view, int64_t t_ns, uint64_t frame_index, c
     std::vector<Vec3>&arm_pos = k.arm_pos, &arm_n = k.arm_n, &occ_pos = k.occ_pos, &occ_n = k.occ_n;
     m.arm_positions(p, arm_pos);
     vertex_normals(arm_pos, m.arm_tris, arm_n);
+    for (const auto& [a, b] : m.arm_twins)  // a closed suit's seam: one surface, one normal
+        arm_n[a] = arm_n[b] = (arm_n[a] + arm_n[b]).normalized();
     std::vector<ScreenVertex>&arm_sv = k.arm_sv, &occ_sv = k.occ_sv;
     project_vertices(cam, arm_pos, &arm_n, m.light_left, arm_sv, m.light_ref_mm);
     if (p.occluder) {

@@ -53,13 +53,15 @@ const char* scenario_name(Scenario s) {
             return "flexion";
         case Scenario::stress:
             return "stress";
+        case Scenario::seam:
+            return "seam";
     }
     return "unknown";
 }
 
 std::optional<Scenario> scenario_from_name(std::string_view name) {
     for (Scenario s : {Scenario::rest, Scenario::bulge, Scenario::occlusion, Scenario::fast,
-                       Scenario::flexion, Scenario::stress}) {
+                       Scenario::flexion, Scenario::stress, Scenario::seam}) {
         if (name == scenario_name(s))
             return s;
     }
@@ -67,7 +69,7 @@ std::optional<Scenario> scenario_from_name(std::string_view name) {
 }
 
 std::vector<std::string> scenario_names() {
-    return {"rest", "bulge", "occlusion", "fast", "flexion", "stress"};
+    return {"rest", "bulge", "occlusion", "fast", "flexion", "stress", "seam"};
 }
 
 StressParams draw_stress_params(uint64_t seed) {
@@ -152,6 +154,20 @@ double stress_roll_deg(const StressParams& p, double t_s) {
     return roll;
 }
 
+double seam_roll_deg(double t_s) {
+    // The rate is rate * smooth01(t / ramp); its integral over the ramp is rate * ramp (x^3 -
+    // x^4 / 2), x = t / ramp: half the ramp's time at full rate.
+    const double rate_deg_s = kSeamRollDegPerFrame * kSeamFps;
+    const double ramp_s = kSeamRampFrames / kSeamFps;
+    if (t_s <= 0.0)
+        return 0.0;
+    if (t_s < ramp_s) {
+        const double x = t_s / ramp_s;
+        return rate_deg_s * ramp_s * x * x * x * (1.0 - 0.5 * x);
+    }
+    return rate_deg_s * (t_s - 0.5 * ramp_s);
+}
+
 struct SuitScene::Model : SceneData {};
 
 SuitScene::SuitScene(std::shared_ptr<const Model> model) : model_(std::move(model)) {}
@@ -206,7 +222,20 @@ Result<SuitScene> SuitScene::create(const SceneConfig& config) {
         double r_min = std::numeric_limits<double>::infinity();
         for (double s = m->s0; s <= m->s0 + m->n_u * sq; s += 1.0)
             r_min = std::min(r_min, rest_radius_mm(s));
-        m->v_half = static_cast<int>(std::floor((kPi - kSuitBackGapRad) * r_min / sq));
+        if (config.scenario == Scenario::seam) {
+            // A closed sleeve: as many squares around as fit the mean rest radius, even so that
+            // the checker alternates across the seam too (an odd count would put two squares of
+            // one colour side by side there: no X-corners along it).
+            double r_sum = 0;
+            int r_n = 0;
+            for (double s = m->s0; s <= m->s0 + m->n_u * sq; s += 1.0)
+                r_sum += rest_radius_mm(s), ++r_n;
+            const double r_ref_mm = r_sum / r_n;
+            m->v_half = std::max(2, static_cast<int>(std::lround(kPi * r_ref_mm / sq)));
+            m->around = 2 * m->v_half;
+        } else {
+            m->v_half = static_cast<int>(std::floor((kPi - kSuitBackGapRad) * r_min / sq));
+        }
         build_arm_mesh(*m);
         build_occluder_mesh(*m);
         for (int v = 0; v < 2; ++v)
@@ -234,6 +263,7 @@ std::optional<StressParams> SuitScene::stress_params() const {
 FabricInfo SuitScene::fabric() const {
     FabricInfo f;
     f.square_mm = model_->config.square_mm;
+    f.around_squares = model_->around;
     return f;
 }
 
@@ -326,9 +356,12 @@ std::vector<GroundTruthCorner> SuitScene::ground_truth(int64_t t_ns) const {
             const double tol_mm = 1.0 + (z / cam.fx) * tan_angle;
             return depth[view](iy, ix) >= z - tol_mm;
         };
-        out.reserve(static_cast<size_t>(m.n_u - 1) * (2 * m.v_half - 1));
+        // Open: the suit's edge columns (+-v_half) have no squares beyond them, no corners. Closed:
+        // column -v_half is the seam, a corner like any other.
+        const int v_lo = m.around > 0 ? -m.v_half : -(m.v_half - 1);
+        out.reserve(static_cast<size_t>(m.n_u - 1) * (m.v_half - 1 - v_lo + 1));
         for (int u = 1; u < m.n_u; ++u) {
-            for (int v = -(m.v_half - 1); v <= m.v_half - 1; ++v) {
+            for (int v = v_lo; v <= m.v_half - 1; ++v) {
                 GroundTruthCorner c;
                 c.u = u;
                 c.v = v;

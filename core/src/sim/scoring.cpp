@@ -47,8 +47,19 @@ ScoreSummary Scorer::summary() const {
     return s;
 }
 
+cv::Point2i Scorer::wrap(cv::Point2i tuv) const {
+    const int n = options_.around_squares;
+    if (n <= 0)
+        return tuv;
+    const int lo = -(n / 2);  // the truth's range [-N/2, N/2)
+    int v = (tuv.y - lo) % n;
+    if (v < 0)
+        v += n;
+    return {tuv.x, v + lo};
+}
+
 cv::Point2i Scorer::to_truth(cv::Point2i uv) const {
-    return apply(transform_, uv) + offset_;
+    return wrap(apply(transform_, uv) + offset_);
 }
 
 Status Scorer::begin(const MeshFrame& f0, const std::vector<GroundTruthCorner>& gt0) {
@@ -67,8 +78,9 @@ Status Scorer::begin(const MeshFrame& f0, const std::vector<GroundTruthCorner>& 
                 best = d, bj = j;
         }
         for (int t = 0; t < 8; ++t) {
+            // On a closed sleeve offsets N apart in v are one relabelling: one vote.
             const cv::Point2i off =
-                cv::Point2i(gt0[bj].u, gt0[bj].v) - apply(t, f0.topology->grid_uv[i]);
+                wrap(cv::Point2i(gt0[bj].u, gt0[bj].v) - apply(t, f0.topology->grid_uv[i]));
             ++votes[{t, off.x, off.y}];
         }
     }
@@ -106,7 +118,27 @@ void Scorer::add(const MeshFrame& f, const std::vector<GroundTruthCorner>& gt) {
     const auto idx = index_of(gt);
     const MeshTopology& T = *f.topology;
     had_identity_error_.resize(T.vertex_count(), 0);
+    // The vertex that stands for each truth corner: of several (a duplicate: on a closed sleeve a
+    // lattice grown round without closing; or a grid that folded), a state-0 one before others,
+    // then the nearest; the state-0 others are identity errors below.
     std::unordered_map<int64_t, size_t> vertex_of_truth;
+    const auto better = [&](size_t a, size_t b, const GroundTruthCorner& g) {
+        const bool a0 = f.state[a] == VertexState::triangulated;
+        const bool b0 = f.state[b] == VertexState::triangulated;
+        if (a0 != b0)
+            return a0;
+        const double da = d3(f.pos_mm[a], g.pos_mm), db = d3(f.pos_mm[b], g.pos_mm);
+        return da < db || (da == db && a < b);
+    };
+    for (size_t i = 0; i < T.vertex_count(); ++i) {
+        const cv::Point2i tuv = to_truth(T.grid_uv[i]);
+        auto it = idx.find(key(tuv));
+        if (it == idx.end())
+            continue;
+        auto [vt, fresh] = vertex_of_truth.try_emplace(key(tuv), i);
+        if (!fresh && better(i, vt->second, gt[it->second]))
+            vt->second = i;
+    }
     s_.unmapped_vertices = 0;
     for (size_t i = 0; i < T.vertex_count(); ++i) {
         const cv::Point2i tuv = to_truth(T.grid_uv[i]);
@@ -115,7 +147,7 @@ void Scorer::add(const MeshFrame& f, const std::vector<GroundTruthCorner>& gt) {
             ++s_.unmapped_vertices;
             continue;
         }
-        vertex_of_truth[key(tuv)] = i;
+        const bool duplicate = vertex_of_truth.at(key(tuv)) != i;
         const size_t si = size_t(f.state[i]);
         const double e = d3(f.pos_mm[i], gt[it->second].pos_mm);
         StateScore& st = s_.state[si];
@@ -139,15 +171,19 @@ void Scorer::add(const MeshFrame& f, const std::vector<GroundTruthCorner>& gt) {
         if (f.state[i] == VertexState::triangulated) {
             // Identity: is another truth corner nearer than the one this vertex stands for? The
             // four grid neighbours are the only candidates a tracker can drift to.
+            // A duplicate is one whatever its position (counted once, as any other).
             const double mine = e;
+            bool wrong = duplicate;
             for (cv::Point2i d : {cv::Point2i{1, 0}, {-1, 0}, {0, 1}, {0, -1}}) {
-                auto jt = idx.find(key(tuv + d));
-                if (jt != idx.end() && d3(f.pos_mm[i], gt[jt->second].pos_mm) < mine) {
-                    ++s_.identity_errors;
-                    if (!had_identity_error_[i])
-                        had_identity_error_[i] = 1, ++s_.identity_vertices;
+                if (wrong)
                     break;
-                }
+                auto jt = idx.find(key(wrap(tuv + d)));
+                wrong = jt != idx.end() && d3(f.pos_mm[i], gt[jt->second].pos_mm) < mine;
+            }
+            if (wrong) {
+                ++s_.identity_errors;
+                if (!had_identity_error_[i])
+                    had_identity_error_[i] = 1, ++s_.identity_vertices;
             }
         }
     }

@@ -107,6 +107,9 @@ Pose SceneData::pose_at(int64_t t_ns) const {
             motion = rot_x(0.08 * wave(t, 4.0));
             break;
         }
+        case Scenario::seam:
+            motion = rot_x(seam_roll_deg(t) * kDegToRad);  // about the axis: the seam comes round
+            break;
         case Scenario::stress: {
             const StressParams& sp = stress;
             motion = rot_x(stress_roll_deg(sp, t) * kDegToRad);
@@ -174,12 +177,18 @@ Vec3 SceneData::surface(double s, double theta, double r_base, double cap, const
     return p.A * x + p.o;
 }
 
-// Fabric (u, v) [squares] -> 3D: u along the axis from the cuff, v around from the front, both at
-// the rest square size (v by arc length at the rest radius, so squares are square at rest).
+// Open suit: v by arc length at the rest radius (squares are square at rest). Closed: the tube of
+// fabric has `around` squares whatever the radius, stretched where the arm is thicker.
+double SceneData::fabric_theta(double v, double r_rest_mm) const {
+    return around > 0 ? v * kTwoPi / around : v * config.square_mm / r_rest_mm;
+}
+
+// Fabric (u, v) [squares] -> 3D: u along the axis from the cuff, v around from the front, u at the
+// rest square size.
 Vec3 SceneData::fabric_point(double u, double v, const Pose& p) const {
     const double s = s0 + u * config.square_mm;
     const double r = rest_radius_mm(s);
-    return surface(s, v * config.square_mm / r, r, 1.0, p);
+    return surface(s, fabric_theta(v, r), r, 1.0, p);
 }
 
 void SceneData::arm_positions(const Pose& p, std::vector<Vec3>& pos) const {
@@ -224,24 +233,31 @@ void build_arm_mesh(Model& m) {
         rows.push_back({kArmLengthMm + kCapMm * std::cos(a), std::sin(a), false, 0});
     }
 
-    // Around: the suit's columns at v = -v_half + j/n (arc length at the rest radius), then the
-    // skin at the back, closing the ring.
+    // Around: the suit's columns at v = -v_half + j/n, then (open suit) the skin at the back,
+    // closing the ring. A closed suit's last column (v = v_half) is its first again, at the very
+    // same theta: the seam, where v jumps by `around` (each triangle needs its own affine v).
     constexpr int kBackCells = 32;
+    const bool closed = m.around > 0;
     const int n_suit_cols = 2 * m.v_half * n;  // cells; columns 0..n_suit_cols are suit columns
-    const int ring = n_suit_cols + kBackCells;
+    const int ring = closed ? n_suit_cols + 1 : n_suit_cols + kBackCells;  // vertices per row
+    const int ring_cells = closed ? n_suit_cols : ring;
     std::vector<ArmVertex>& verts = m.arm_vertices;
     verts.clear();
+    m.arm_twins.clear();
     verts.push_back({-kCapMm, 0.0, 0.0, 0.0, -1.0f, 0.0f});  // shoulder pole
     for (const Row& row : rows) {
         const double r_theta = rest_radius_mm(std::clamp(row.s, m.s0, s1));
         const double r_base = rest_radius_mm(row.s) * row.cap;
         const double theta_edge = m.v_half * sq / r_theta;
+        if (closed)
+            m.arm_twins.emplace_back(static_cast<int>(verts.size()),
+                                     static_cast<int>(verts.size()) + n_suit_cols);
         for (int j = 0; j < ring; ++j) {
             double theta;
             float v = 0.0f;
             if (j <= n_suit_cols) {
                 const double vv = -m.v_half + static_cast<double>(j) / n;
-                theta = vv * sq / r_theta;
+                theta = m.fabric_theta(closed && j == n_suit_cols ? -m.v_half : vv, r_theta);
                 v = static_cast<float>(vv);
             } else {
                 theta = theta_edge + (j - n_suit_cols) * (kTwoPi - 2.0 * theta_edge) / kBackCells;
@@ -256,13 +272,13 @@ void build_arm_mesh(Model& m) {
     m.arm_tris.clear();
     m.arm_material.clear();
     const auto idx = [&](size_t r, int j) { return 1 + static_cast<int>(r) * ring + (j % ring); };
-    for (int j = 0; j < ring; ++j) {
+    for (int j = 0; j < ring_cells; ++j) {
         m.arm_tris.push_back({0, idx(0, j), idx(0, j + 1)});
         m.arm_material.push_back(kSkin);
     }
     for (size_t r = 0; r + 1 < rows.size(); ++r) {
         const bool suit_row = rows[r].suit && rows[r + 1].suit;
-        for (int j = 0; j < ring; ++j) {
+        for (int j = 0; j < ring_cells; ++j) {
             const uint8_t mat = suit_row && j < n_suit_cols ? kSuit : kSkin;
             m.arm_tris.push_back({idx(r, j), idx(r + 1, j), idx(r + 1, j + 1)});
             m.arm_tris.push_back({idx(r, j), idx(r + 1, j + 1), idx(r, j + 1)});
@@ -271,7 +287,7 @@ void build_arm_mesh(Model& m) {
         }
     }
     const size_t last = rows.size() - 1;
-    for (int j = 0; j < ring; ++j) {
+    for (int j = 0; j < ring_cells; ++j) {
         m.arm_tris.push_back({pole_end, idx(last, j + 1), idx(last, j)});
         m.arm_material.push_back(kSkin);
     }

@@ -40,6 +40,11 @@ constexpr double kArmLengthMm = 320.0;    // the cylinder proper, s in [0, L]
 constexpr double kCapMm = 35.0;           // rounded ends beyond [0, L] (shoulder and wrist side)
 constexpr double kSuitMinSkinMm = 10.0;   // bare skin at least this long between cuff and cap
 constexpr double kSuitBackGapRad = 0.35;  // the suit leaves a strip of skin at the back (its seam)
+// The seam scenario's steady turn about the arm's own axis, eased in over the first frames (at 60
+// fps): 2.75 deg/frame turns it by more than 300 degrees in 120 frames despite the ramp.
+constexpr double kSeamRollDegPerFrame = 2.75;
+constexpr double kSeamRampFrames = 10.0;
+constexpr double kSeamFps = 60.0;
 constexpr double kMidMm = kArmLengthMm / 2;  // local origin on the axis
 
 // Radius at rest: upper arm (biceps) thicker, elbow narrower, forearm muscle, thin wrist: 40-52 mm.
@@ -191,19 +196,27 @@ struct SceneData {
     cv::Mat1f ramp[2];
 
     // Suit layout: squares u in [0, n_u), v in [-v_half, v_half); `cells` mesh cells per square.
+    // A closed suit (the seam scenario; around > 0) has around = 2 v_half squares around the arm,
+    // theta = v 2 pi / around, its seam at the back (v = +-v_half); open (around = 0): v by arc
+    // length at the rest radius.
     int cells = 8;
     int n_u = 0, v_half = 0;
+    int around = 0;
     double s0 = 0;  // s of the suit's cuff at u = 0
 
     std::vector<ArmVertex> arm_vertices;
     std::vector<Tri> arm_tris;
     std::vector<uint8_t> arm_material;
+    // A closed suit's mesh doubles its seam column (v = -v_half and v = +v_half at the same place,
+    // for the renderer's affine (u, v)): pairs of such twins, which share one vertex normal.
+    std::vector<std::pair<int, int>> arm_twins;
     std::vector<Vec3> occ_unit;  // occluder vertices on the unit sphere
     std::vector<Tri> occ_tris;
 
     Pose pose_at(int64_t t_ns) const;
     Vec3 surface(double s, double theta, double r_base, double cap, const Pose& p) const;
     Vec3 fabric_point(double u, double v, const Pose& p) const;
+    double fabric_theta(double v, double r_rest_mm) const;  // angle around the axis of column v
     void arm_positions(const Pose& p, std::vector<Vec3>& pos) const;
     void occluder_positions(const Pose& p, std::vector<Vec3>& pos) const;
 };

@@ -69,6 +69,7 @@ Result<std::unique_ptr<SimBoard>> SimBoard::create(const SimBoardConfig& config,
     b->scene_.emplace(std::move(*s));
     b->calib_ = b->scene_->calibration();
     b->fabric_ = b->scene_->fabric();
+    b->scorer_ = core::Scorer(core::ScorerOptions{b->fabric_.around_squares});
     const std::string scenario = core::scenario_name(config.scenario);
     if (log)
         log("sim: rendering " + std::to_string(config.prerender_frames) + " frames of scenario '" +

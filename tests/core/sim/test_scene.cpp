@@ -361,6 +361,9 @@ TEST(SuitScene, EveryScenarioStartsAtRest) {
         EXPECT_EQ(scenario_name(*scenario), name);
         if (*scenario == Scenario::stress)
             continue;  // randomised from frame 0 (test_stress.cpp)
+        if (*scenario == Scenario::seam)
+            continue;  // another suit (closed, its squares stretched): SeamScenario below
+        EXPECT_EQ(scene(*scenario, false).fabric().around_squares, 0);  // an open suit
         const auto gt = scene(*scenario, false).ground_truth(0);
         ASSERT_EQ(gt.size(), rest.size());
         for (size_t i = 0; i < gt.size(); ++i) {
@@ -380,7 +383,92 @@ TEST(SuitScene, EveryScenarioStartsAtRest) {
         }
     }
     EXPECT_FALSE(scenario_from_name("walk").has_value());
-    EXPECT_EQ(scenario_names().size(), 6u);
+    EXPECT_EQ(scenario_names().size(), 7u);
+}
+
+// ---- The seam scenario: a closed sleeve turning about the arm's axis ----
+
+TEST(SeamScenario, TheGridClosesAroundTheArmWithEveryCornerOnce) {
+    const SuitScene& s = scene(Scenario::seam, false);
+    const int n = s.fabric().around_squares;
+    // 20 mm squares on a mean rest radius of 46.7 mm: 2 pi 46.7 / 20 = 14.7, the nearest even 14.
+    EXPECT_EQ(n, 14);
+    const auto gt = s.ground_truth(0);
+    std::map<int, std::vector<int>> rows;  // u -> its v in order
+    for (const GroundTruthCorner& c : gt)
+        rows[c.u].push_back(c.v);
+    ASSERT_GE(rows.size(), 10u);
+    for (const auto& [u, vs] : rows) {
+        SCOPED_TRACE(u);
+        ASSERT_EQ(static_cast<int>(vs.size()), n);  // N distinct v, none twice: [-N/2, N/2)
+        for (int k = 0; k < n; ++k)
+            EXPECT_EQ(vs[static_cast<size_t>(k)], -n / 2 + k);
+    }
+    // Across the seam (v = N/2 - 1 to v = -N/2) the neighbours are one square apart, as they are
+    // anywhere else in the row (stretched alike around the ring; the chord of 2 pi / N).
+    std::map<std::pair<int, int>, cv::Point3d> at;
+    for (const GroundTruthCorner& c : gt)
+        at[{c.u, c.v}] = c.pos_mm;
+    for (const auto& [u, vs] : rows) {
+        SCOPED_TRACE(u);
+        const double across = cv::norm(at[{u, n / 2 - 1}] - at[{u, -n / 2}]);
+        const double front = cv::norm(at[{u, 0}] - at[{u, 1}]);
+        EXPECT_NEAR(across, front, 1e-6 * front);
+        EXPECT_GT(across, 0.8 * s.config().square_mm);
+        EXPECT_LT(across, 1.3 * s.config().square_mm);
+    }
+    // The open scenarios' suits stay open.
+    EXPECT_EQ(scene(Scenario::rest, false).fabric().around_squares, 0);
+}
+
+// The arm turns one way about its own axis: by more than 300 degrees in 120 frames, at 2.75 a
+// frame once eased in, measured on the truth itself (a corner's angle about its row's centre).
+TEST(SeamScenario, TheArmTurnsMoreThan300DegreesIn120Frames) {
+    const SuitScene& s = scene(Scenario::seam, false);
+    const int n = s.fabric().around_squares;
+    constexpr int kRow = 3;  // upper arm, straight (the seam scenario does not bend the elbow)
+    double total_deg = 0, prev_deg = 0, max_step = 0;
+    cv::Vec3d e1, e2;  // a fixed frame perpendicular to the axis (which does not move)
+    for (int f = 0; f <= 120; ++f) {
+        const auto gt = s.ground_truth(f * kFrameNs);
+        cv::Point3d centre(0, 0, 0), next(0, 0, 0), corner(0, 0, 0);
+        for (const GroundTruthCorner& c : gt) {
+            if (c.u == kRow) {
+                centre += c.pos_mm * (1.0 / n);
+                if (c.v == 0)
+                    corner = c.pos_mm;
+            }
+            if (c.u == kRow + 1)
+                next += c.pos_mm * (1.0 / n);
+        }
+        const cv::Vec3d axis = cv::normalize(cv::Vec3d(next - centre));
+        const cv::Vec3d r = cv::Vec3d(corner - centre);
+        if (f == 0) {
+            e1 = cv::normalize(r - axis * r.dot(axis));
+            e2 = axis.cross(e1);
+        }
+        const double a_deg = std::atan2(r.dot(e2), r.dot(e1)) * 180.0 / CV_PI;
+        if (f > 0) {
+            double step = a_deg - prev_deg;
+            step -= 360.0 * std::round(step / 360.0);
+            EXPECT_GT(step, 0.0) << "frame " << f;  // one way only
+            total_deg += step;
+            max_step = std::max(max_step, std::abs(step));
+            if (f <= 2) {
+                EXPECT_LT(step, 0.25);  // eased in (0.03, 0.17 degrees)
+            }
+        }
+        prev_deg = a_deg;
+    }
+    EXPECT_GE(total_deg, 300.0);
+    EXPECT_NEAR(max_step, 2.75, 0.01);
+    EXPECT_NEAR(seam_roll_deg(120.0 / 60.0), total_deg, 0.05);
+    // Both views see the seam's corners at some frame, and lose them again.
+    int seam_seen = 0;
+    for (int f = 0; f <= 120; f += 4)
+        for (const GroundTruthCorner& c : s.ground_truth(f * kFrameNs))
+            seam_seen += c.v == -n / 2 && c.vis_left && c.vis_right;
+    EXPECT_GT(seam_seen, 0);
 }
 
 TEST(SuitScene, CalibrationIsAVergingStereoRig) {

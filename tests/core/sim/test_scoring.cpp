@@ -1,10 +1,11 @@
 // SPDX-License-Identifier: Apache-2.0
-// The scorer's coverage by viewing angle and join delay (issue 16), on hand-made frames whose
-// answers are counted by hand.
+// The scorer's coverage by viewing angle and join delay (issue 16), and its wrap around a closed
+// sleeve, on hand-made frames whose answers are counted by hand.
 #include "skincap/core/sim/scoring.hpp"
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <limits>
 #include <memory>
 #include <vector>
@@ -133,6 +134,116 @@ TEST(ScorerAngles, ATakeWithoutAnglesHasNoBands) {
     for (const auto& b : s.by_angle)
         EXPECT_EQ(b.visible, 0u);
     EXPECT_EQ(s.join_corners, 0u);
+}
+
+// ---- A closed sleeve: the truth's v wraps with period N ----
+
+constexpr int kAround = 8;  // squares around the synthetic sleeve: truth v in [-4, 4)
+
+// Rows u = 0..2 of a ring of kAround corners on a cylinder of radius 25 mm (axis along x).
+cv::Point3d ring_point(int u, int v) {
+    const double a = 2.0 * CV_PI * v / kAround;
+    return {20.0 * u, 25.0 * std::cos(a), 1000.0 + 25.0 * std::sin(a)};
+}
+
+std::vector<GroundTruthCorner> ring_truth() {
+    std::vector<GroundTruthCorner> gt;
+    for (int u = 0; u < 3; ++u) {
+        for (int v = -kAround / 2; v < kAround / 2; ++v) {
+            GroundTruthCorner c;
+            c.u = u;
+            c.v = v;
+            c.pos_mm = ring_point(u, v);
+            c.vis_left = c.vis_right = true;
+            gt.push_back(c);
+        }
+    }
+    return gt;
+}
+
+// The model's lattice in its own frame: grid (x, y) = (truth v + 10, truth u), a transposition
+// (transform 5) and an offset the scorer must find at frame 0. Each vertex is given by the truth
+// (u, v) it was grown as (v unwrapped: beyond the truth's range) and the truth corner it sits on.
+struct RingVertex {
+    int u, v_grown;
+    int v_at;
+    double err_mm = 0;
+};
+
+MeshFrame ring_frame(const std::vector<RingVertex>& vs) {
+    std::vector<cv::Point2i> grid;
+    MeshFrame f;
+    for (const RingVertex& r : vs) {
+        grid.emplace_back(r.v_grown + 10, r.u);
+        const cv::Point3d p = ring_point(r.u, r.v_at);
+        f.pos_mm.emplace_back(float(p.x), float(p.y), float(p.z + r.err_mm));
+        f.state.push_back(S0);
+    }
+    f.topology = std::make_shared<MeshTopology>(MeshTopology::from_grid(grid));
+    return f;
+}
+
+MeshFrame ring_front() {  // frame 0: the front of the sleeve, v = -1..1, rows 0..2
+    std::vector<RingVertex> vs;
+    for (int u = 0; u < 3; ++u)
+        for (int v = -1; v <= 1; ++v)
+            vs.push_back({u, v, v});
+    return ring_frame(vs);
+}
+
+TEST(ScorerWrap, AGridGrownPastTheSeamMapsOntoTheTruthModuloN) {
+    const auto gt = ring_truth();
+    Scorer sc(ScorerOptions{kAround});
+    ASSERT_TRUE(sc.begin(ring_front(), gt).ok());
+    EXPECT_EQ(sc.summary().grid_transform, 5);
+    // The sleeve turned: row 1 grown on from v = 2 to v = 9, round the seam (truth 3 -> -4) and
+    // back to the front (8 -> 0, 9 -> 1): every vertex on its own truth corner.
+    std::vector<RingVertex> vs;
+    for (int v = 2; v <= 9; ++v)
+        vs.push_back({1, v, v >= kAround / 2 ? v - kAround : v});
+    sc.add(ring_frame(vs), gt);
+    const ScoreSummary s = sc.summary();
+    EXPECT_EQ(s.identity_errors, 0u);
+    EXPECT_EQ(s.unmapped_vertices, 0u);
+    EXPECT_EQ(s.state[0].count, 9u + 8u);
+    EXPECT_LT(s.state[0].max_mm, 1e-3);
+    EXPECT_EQ(sc.to_truth({9 + 10, 1}), cv::Point2i(1, 1));
+    EXPECT_EQ(sc.to_truth({4 + 10, 2}), cv::Point2i(2, -4));
+    EXPECT_EQ(sc.to_truth({-5 + 10, 0}), cv::Point2i(0, 3));  // the other way round too
+
+    // Without the period the same lattice leaves the truth at the seam.
+    Scorer open;
+    ASSERT_TRUE(open.begin(ring_front(), gt).ok());
+    open.add(ring_frame(vs), gt);
+    EXPECT_EQ(open.summary().unmapped_vertices, 6u);  // v = 4..9 have no truth corner
+}
+
+TEST(ScorerWrap, TwoVerticesOnOneTruthCornerAreOneIdentityErrorAFrame) {
+    const auto gt = ring_truth();
+    Scorer sc(ScorerOptions{kAround});
+    ASSERT_TRUE(sc.begin(ring_front(), gt).ok());
+    // Row 1 grown all the way round without closing: v = 0..8, 8 back on corner 0, which the
+    // vertex grown as 0 still tracks (0.5 mm nearer).
+    std::vector<RingVertex> vs;
+    for (int v = 0; v <= 8; ++v)
+        vs.push_back({1, v, v >= kAround / 2 ? v - kAround : v, v == 8 ? 1.0 : 0.5});
+    const MeshFrame dup = ring_frame(vs);
+    sc.add(dup, gt);
+    EXPECT_EQ(sc.summary().identity_errors, 1u);
+    EXPECT_EQ(sc.summary().identity_vertices, 1u);
+    sc.add(dup, gt);
+    EXPECT_EQ(sc.summary().identity_errors, 2u);  // once a frame
+    EXPECT_EQ(sc.summary().identity_vertices, 1u);
+    EXPECT_EQ(sc.summary().unmapped_vertices, 0u);
+}
+
+TEST(ScorerWrap, DriftAcrossTheSeamIsAnIdentityError) {
+    const auto gt = ring_truth();
+    Scorer sc(ScorerOptions{kAround});
+    ASSERT_TRUE(sc.begin(ring_front(), gt).ok());
+    // Grown as v = 3, the last column before the seam, but sitting on -4, across it.
+    sc.add(ring_frame({{1, 2, 2}, {1, 3, -4}}), gt);
+    EXPECT_EQ(sc.summary().identity_errors, 1u);
 }
 
 }  // namespace

@@ -38,7 +38,14 @@ namespace skincap::core {
 //              square_mm, image_size, noise_sigma and blur_sigma_px are overridden by the draw
 //              (config() returns the drawn values). Frame 0 shows the front of the suit,
 //              unoccluded, but not necessarily at the rest pose.
-enum class Scenario { rest, bulge, occlusion, fast, flexion, stress };
+//   seam       a closed sleeve: the suit has no strip of bare skin at the back, its grid closes on
+//              itself around the arm with N = fabric().around_squares squares (the even number
+//              nearest 2 pi r / square_mm, r the mean rest radius over the suit; squares stretched
+//              where the arm is thicker, compressed where thinner), its seam at the back; the
+//              arm turns steadily about its own axis (seam_roll_deg: 2.75 degrees a frame at 60
+//              fps after a 10-frame ease-in, 316 degrees by frame 120) so that the seam passes
+//              through both views and columns that left on one side come back on the other.
+enum class Scenario { rest, bulge, occlusion, fast, flexion, stress, seam };
 
 const char* scenario_name(Scenario s);
 std::optional<Scenario> scenario_from_name(std::string_view name);
@@ -86,6 +93,9 @@ struct StressParams {
 StressParams draw_stress_params(uint64_t seed);
 // The stress scenario's roll about the arm's axis at t_s [degrees] (0 at t = 0).
 double stress_roll_deg(const StressParams& p, double t_s);
+// The seam scenario's turn about the arm's axis at t_s [degrees]: 0 at t = 0, the rate eased in
+// (smoothstep) to 2.75 degrees a frame (at 60 fps) over 10 frames, then steady, one way.
+double seam_roll_deg(double t_s);
 
 struct SceneConfig {
     Scenario scenario = Scenario::rest;
@@ -116,10 +126,13 @@ class SuitScene {
 
     // Every suit corner at t_ns, always the same corners in the same order (u major, then v): u
     // along the arm from the shoulder-side cuff, v around it from the front; corner (u, v) is at
-    // fabric coordinate (u, v) in squares. Position in the left-camera frame [mm]; visible in a
-    // view = inside the image by 6 px, and the corner and the points a quarter square from it
-    // along its four checker lines all face the camera (cos > 0.15) and are hidden neither by the
-    // occluder nor by the arm itself (a corner on the arm's outline shows half an X-junction).
+    // fabric coordinate (u, v) in squares. Open suit: v in (-v_half, v_half), the edge columns
+    // excluded; closed (the seam scenario, N = fabric().around_squares): every corner once, v in
+    // [-N/2, N/2), corner -N/2 on the seam at the back (v and v + N are the same corner). Position
+    // in the left-camera frame [mm]; visible in a view = inside the image by 6 px, and the corner
+    // and the points a quarter square from it along its four checker lines all face the camera (cos
+    // > 0.15) and are hidden neither by the occluder nor by the arm itself (a corner on the arm's
+    // outline shows half an X-junction).
     std::vector<GroundTruthCorner> ground_truth(int64_t t_ns) const;
 
   private:

@@ -3,7 +3,10 @@
 // mapped onto the ground truth's once, at frame 0, by nearest neighbour; one rigid relabelling of
 // the grid (rotation or reflection plus offset) is voted from that mapping and kept for the whole
 // take, so a vertex that drifts to a neighbouring corner, or joins with the wrong (u,v), is an
-// identity error.
+// identity error. On a closed sleeve (ScorerOptions::around_squares = N > 0) the truth's v wraps:
+// a model vertex's v is taken modulo N into the truth's range, and two vertices that stand for one
+// truth corner (a lattice that grew around the sleeve without closing on itself) are an identity
+// error of all but the nearest of them.
 #pragma once
 
 #include <array>
@@ -69,7 +72,9 @@ struct ScoreSummary {
     double coverage() const {
         return visible_known ? double(visible_known_state0) / double(visible_known) : 0;
     }
-    uint64_t identity_errors = 0;    // vertex-frames whose position is nearest another corner
+    // Vertex-frames in state 0 whose position is nearest another corner, or that stand for a truth
+    // corner a nearer state-0 vertex stands for too (a duplicate; each counted once a frame).
+    uint64_t identity_errors = 0;
     uint64_t identity_vertices = 0;  // distinct vertices that ever had one
     uint64_t unmapped_vertices = 0;  // vertices whose (u,v) has no ground-truth corner
     int grid_transform = 0;          // 0..7: rotation k (0..3), +4 if reflected
@@ -99,8 +104,16 @@ struct ScoreSummary {
     }
 };
 
+struct ScorerOptions {
+    // Squares around a closed sleeve (FabricInfo::around_squares): the truth's v wraps with this
+    // period, its range [-N/2, N/2) (SuitScene::ground_truth). 0: an open suit, no wrap.
+    int around_squares = 0;
+};
+
 class Scorer {
   public:
+    Scorer() = default;
+    explicit Scorer(const ScorerOptions& options) : options_(options) {}
     // Frame 0: mapping and relabelling. Fails if the reconstruction and the truth share no corners.
     Status begin(const MeshFrame& frame0, const std::vector<GroundTruthCorner>& gt0);
     void add(const MeshFrame& frame, const std::vector<GroundTruthCorner>& gt);
@@ -110,6 +123,9 @@ class Scorer {
     cv::Point2i to_truth(cv::Point2i uv) const;
 
   private:
+    cv::Point2i wrap(cv::Point2i tuv) const;  // v into the truth's range on a closed sleeve
+
+    ScorerOptions options_;
     int transform_ = 0;
     cv::Point2i offset_{0, 0};
     ScoreSummary s_;
