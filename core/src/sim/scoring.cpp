@@ -120,7 +120,7 @@ void Scorer::add(const MeshFrame& f, const std::vector<GroundTruthCorner>& gt) {
     had_identity_error_.resize(T.vertex_count(), 0);
     // The vertex that stands for each truth corner: of several (a duplicate: on a closed sleeve a
     // lattice grown round without closing; or a grid that folded), a state-0 one before others,
-    // then the nearest; the state-0 others are identity errors below.
+    // then the nearest; the others are identity errors below.
     std::unordered_map<int64_t, size_t> vertex_of_truth;
     const auto better = [&](size_t a, size_t b, const GroundTruthCorner& g) {
         const bool a0 = f.state[a] == VertexState::triangulated;
@@ -168,23 +168,21 @@ void Scorer::add(const MeshFrame& f, const std::vector<GroundTruthCorner>& gt) {
             ++eb.count[si - 1];
             eb.sum2_mm2[si - 1] += e * e;
         }
-        if (f.state[i] == VertexState::triangulated) {
-            // Identity: is another truth corner nearer than the one this vertex stands for? The
-            // four grid neighbours are the only candidates a tracker can drift to.
-            // A duplicate is one whatever its position (counted once, as any other).
-            const double mine = e;
-            bool wrong = duplicate;
-            for (cv::Point2i d : {cv::Point2i{1, 0}, {-1, 0}, {0, 1}, {0, -1}}) {
-                if (wrong)
-                    break;
-                auto jt = idx.find(key(wrap(tuv + d)));
-                wrong = jt != idx.end() && d3(f.pos_mm[i], gt[jt->second].pos_mm) < mine;
-            }
-            if (wrong) {
-                ++s_.identity_errors;
-                if (!had_identity_error_[i])
-                    had_identity_error_[i] = 1, ++s_.identity_vertices;
-            }
+        // Identity: a duplicate, in whatever state (the lattice holds the corner twice, e.g. a
+        // column grown round the sleeve while the old one is interpolated behind it); or, in state
+        // 0, another truth corner nearer than the one this vertex stands for (the four grid
+        // neighbours are the only candidates a tracker can drift to). Once per vertex-frame.
+        bool wrong = duplicate;
+        for (cv::Point2i d : {cv::Point2i{1, 0}, {-1, 0}, {0, 1}, {0, -1}}) {
+            if (wrong || f.state[i] != VertexState::triangulated)
+                break;
+            auto jt = idx.find(key(wrap(tuv + d)));
+            wrong = jt != idx.end() && d3(f.pos_mm[i], gt[jt->second].pos_mm) < e;
+        }
+        if (wrong) {
+            ++s_.identity_errors;
+            if (!had_identity_error_[i])
+                had_identity_error_[i] = 1, ++s_.identity_vertices;
         }
     }
     const uint64_t frame = s_.frames - 1;

@@ -235,6 +235,15 @@ TEST(ScorerWrap, TwoVerticesOnOneTruthCornerAreOneIdentityErrorAFrame) {
     EXPECT_EQ(sc.summary().identity_errors, 2u);  // once a frame
     EXPECT_EQ(sc.summary().identity_vertices, 1u);
     EXPECT_EQ(sc.summary().unmapped_vertices, 0u);
+    // The old column interpolated behind the new one, far from the truth: still the duplicate
+    // (the state-0 vertex keeps the corner), counted once; the state-0 one is no error.
+    MeshFrame behind = ring_frame(vs);
+    behind.state[0] = S2;  // the vertex grown as v = 0
+    behind.pos_mm[0].z += 30.f;
+    sc.add(behind, gt);
+    EXPECT_EQ(sc.summary().identity_errors, 3u);
+    EXPECT_EQ(sc.summary().identity_vertices, 2u);
+    EXPECT_EQ(sc.summary().state[2].count, 1u);
 }
 
 TEST(ScorerWrap, DriftAcrossTheSeamIsAnIdentityError) {

@@ -5,8 +5,8 @@
 // take, so a vertex that drifts to a neighbouring corner, or joins with the wrong (u,v), is an
 // identity error. On a closed sleeve (ScorerOptions::around_squares = N > 0) the truth's v wraps:
 // a model vertex's v is taken modulo N into the truth's range, and two vertices that stand for one
-// truth corner (a lattice that grew around the sleeve without closing on itself) are an identity
-// error of all but the nearest of them.
+// truth corner (a lattice that grew around the sleeve without closing on itself) are identity
+// errors but one (one in state 0 first, then the nearest).
 #pragma once
 
 #include <array>
@@ -72,8 +72,9 @@ struct ScoreSummary {
     double coverage() const {
         return visible_known ? double(visible_known_state0) / double(visible_known) : 0;
     }
-    // Vertex-frames in state 0 whose position is nearest another corner, or that stand for a truth
-    // corner a nearer state-0 vertex stands for too (a duplicate; each counted once a frame).
+    // Vertex-frames in state 0 whose position is nearest another corner, and vertex-frames in any
+    // state that stand for a truth corner another vertex stands for too, one in state 0 before
+    // others, then the nearest (a duplicate: all but that one; each counted once a frame).
     uint64_t identity_errors = 0;
     uint64_t identity_vertices = 0;  // distinct vertices that ever had one
     uint64_t unmapped_vertices = 0;  // vertices whose (u,v) has no ground-truth corner
