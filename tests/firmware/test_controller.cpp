@@ -413,7 +413,7 @@ TEST(PipelineBoard, UnknownSimScenarioNamesTheKeyAndTheChoices) {
     ASSERT_FALSE(sc.ok());
     EXPECT_EQ(sc.error().message,
               "box.yml: sim.scenario: unknown scenario 'dance' (rest, bulge, occlusion, fast, "
-              "flexion, stress)");
+              "flexion, stress, seam)");
 }
 
 TEST(PipelineBoard, NoBoardIsAnError) {
