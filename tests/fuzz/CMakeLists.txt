@@ -26,7 +26,8 @@ skincap_fuzz(fuzz_ply SOURCES fuzz_ply.cpp LIBS skincap_core_io)
 skincap_fuzz(fuzz_take SOURCES fuzz_take.cpp LIBS skincap_core_io RUNS 20000)
 # Stream recordings (docs/stream-recording.md), read by `skincap recv --replay`.
 skincap_fuzz(fuzz_stream_recording SOURCES fuzz_stream_recording.cpp LIBS skincap_net_wire)
-# Seeds: tests/net/wire_capture_writer corpus tests/fuzz/corpus/fuzz_wire (real datagrams).
+# Seeds: tests/net/wire_capture_writer corpus tests/fuzz/corpus/fuzz_wire (real datagrams;
+# periodic_keyframe.bin is its last, the keyframe of a sleeve closed on itself).
 skincap_fuzz(fuzz_wire SOURCES fuzz_wire.cpp LIBS skincap_net_wire)
 # Rig and target skeleton files (docs/rig-format.md), read by `skincap export`.
 skincap_fuzz(fuzz_rig SOURCES fuzz_rig.cpp LIBS skincap_core_anim)

@@ -503,5 +503,219 @@ TEST(Wire, EncoderRejectsWhatItCannotSend) {
     EXPECT_FALSE(encode_announce(a).ok());
 }
 
+// --- a topology closed on itself (core::MeshTopology::period) ---
+
+// A sleeve: 12 corners around (u, closed on itself: quads across the seam between u = 11 and
+// u = 0) by 20 along (v, open).
+constexpr int kAround = 12, kAlong = 20;  // 240 vertices: several fragments of 256 bytes
+
+std::shared_ptr<const core::MeshTopology> sleeve_topology(cv::Point2i period = {kAround, 0}) {
+    std::vector<cv::Point2i> uv;
+    for (int u = 0; u < kAround; ++u)
+        for (int v = 0; v < kAlong; ++v)
+            uv.emplace_back(u, v);
+    return std::make_shared<const core::MeshTopology>(core::MeshTopology::from_grid(uv, period));
+}
+
+core::MeshFrame sleeve_frame(uint64_t index, std::shared_ptr<const core::MeshTopology> topo) {
+    core::MeshFrame m;
+    m.frame_index = index;
+    m.capture_ns = int64_t(index) * 16'666'667;
+    m.topology = std::move(topo);
+    for (const cv::Point2i& g : m.topology->grid_uv) {
+        const double a = 2 * M_PI * g.x / kAround;
+        m.pos_mm.emplace_back(float(40 * std::cos(a) + 0.3 * double(index)),
+                              float(40 * std::sin(a)), float(300 + 5 * g.y + 0.01 * g.x));
+        m.state.push_back(g.x == 3 ? core::VertexState::one_view : core::VertexState::triangulated);
+    }
+    m.update_report();
+    return m;
+}
+
+void fix_crc(Datagram& d) {
+    std::fill(d.begin() + 52, d.begin() + 56, uint8_t(0));
+    const uint32_t c = crc32c(d);
+    for (int k = 0; k < 4; ++k)
+        d[52 + size_t(k)] = uint8_t(c >> (8 * k));
+}
+
+// The encoded datagrams of 4 sleeve frames, keyframes every 2, in small datagrams (several
+// fragments per frame).
+std::vector<std::vector<Datagram>> encode_sleeve(
+    std::shared_ptr<const core::MeshTopology> topo = sleeve_topology()) {
+    auto enc = Encoder::create({kStream, 256, 2});
+    EXPECT_TRUE(enc.ok());
+    std::vector<std::vector<Datagram>> out;
+    for (uint64_t f = 0; f < 4; ++f) {
+        auto d = enc->encode(sleeve_frame(f, topo), meta_for(f));
+        EXPECT_TRUE(d.ok()) << d.error().message;
+        out.push_back(d.ok() ? *d : std::vector<Datagram>{});
+    }
+    return out;
+}
+
+TEST(Wire, PeriodicTopologyRoundTripsWithItsSeamQuads) {
+    const auto topo = sleeve_topology();
+    ASSERT_EQ(topo->period, cv::Point2i(kAround, 0));
+    // Around the seam too: 12 x 19 quads (11 x 19 if it were open), among them u = 11 to u = 0.
+    ASSERT_EQ(topo->quads.size(), size_t(kAround * (kAlong - 1)));
+    const uint32_t at_11_0 = uint32_t(11 * kAlong), at_0_0 = 0;
+    EXPECT_NE(std::find_if(topo->quads.begin(), topo->quads.end(),
+                           [&](const auto& q) { return q[0] == at_11_0 && q[1] == at_0_0; }),
+              topo->quads.end());
+    const auto dgrams = encode_sleeve(topo);
+    ASSERT_EQ(dgrams.size(), 4u);
+    ASSERT_GT(dgrams[0].size(), 1u);  // the period travels in every keyframe fragment
+    Decoder dec;
+    int64_t rx = 0;
+    for (const auto& fr : dgrams)
+        for (const auto& d : fr) {
+            const auto h = parse_header(d);
+            ASSERT_TRUE(h.ok());
+            const bool key = (h->flags & flags::keyframe) != 0;
+            EXPECT_EQ((h->flags & flags::periodic) != 0, key);
+            if (key) {  // period_u, period_v right after total_vertices
+                const size_t off = kHeaderBytes + (h->fragment_index == 0 ? kMetaBytes : 0) + 4;
+                EXPECT_EQ(d[off] | d[off + 1] << 8, kAround);
+                EXPECT_EQ(d[off + 2] | d[off + 3] << 8, 0);
+            }
+            EXPECT_TRUE(dec.push(d, rx += 1000).ok());
+        }
+    dec.flush();
+    const auto out = drain(dec);
+    ASSERT_EQ(out.size(), 4u);
+    for (size_t i = 0; i < out.size(); ++i) {
+        EXPECT_TRUE(out[i].complete());
+        EXPECT_EQ(out[i].keyframe, i % 2 == 0);
+        EXPECT_EQ(out[i].mesh.topology->period, topo->period);
+        EXPECT_EQ(out[i].mesh.topology->neighbours, topo->neighbours);
+        expect_matches(out[i], sleeve_frame(i, topo));  // grid, quads, positions, states
+    }
+    EXPECT_EQ(dec.counters().malformed, 0u);
+}
+
+TEST(Wire, OpenTopologiesCarryNoPeriod) {
+    const auto dgrams = encode_all(sequence(Scenario::rest));
+    for (const auto& fr : dgrams)
+        for (const auto& d : fr)
+            EXPECT_EQ(parse_header(d)->flags & flags::periodic, 0);
+    // A sleeve cut open: the same grid without the seam's quads, no period on the wire.
+    const auto open = sleeve_topology({0, 0});
+    const auto o = encode_sleeve(open);
+    Decoder dec;
+    for (const auto& fr : o)
+        for (const auto& d : fr) {
+            EXPECT_EQ(parse_header(d)->flags & flags::periodic, 0);
+            EXPECT_TRUE(dec.push(d, 0).ok());
+        }
+    dec.flush();
+    const auto out = drain(dec);
+    ASSERT_EQ(out.size(), 4u);
+    EXPECT_EQ(out[0].mesh.topology->period, cv::Point2i(0, 0));
+    EXPECT_EQ(out[0].mesh.topology->quads.size(), size_t((kAround - 1) * (kAlong - 1)));
+}
+
+TEST(Wire, InvalidPeriodsAndMisplacedPeriodicFlagRejected) {
+    const auto dgrams = encode_sleeve();
+    const size_t off0 = kHeaderBytes + kMetaBytes + 4;  // period_u in fragment 0 of a keyframe
+    for (const auto& [pu, pv] : std::vector<std::pair<int, int>>{
+             {0, 0}, {1, 0}, {2, 0}, {0, 2}, {32768, 0}, {12, 40000}, {65535, 65535}}) {
+        Datagram d = dgrams[0][0];
+        d[off0] = uint8_t(pu), d[off0 + 1] = uint8_t(pu >> 8);
+        d[off0 + 2] = uint8_t(pv), d[off0 + 3] = uint8_t(pv >> 8);
+        fix_crc(d);
+        Decoder dec;
+        const auto s = dec.push(d, 0);
+        ASSERT_FALSE(s.ok()) << pu << " " << pv;
+        EXPECT_NE(s.error().message.find("period"), std::string::npos) << s.error().message;
+        EXPECT_EQ(dec.counters().malformed, 1u);
+    }
+    // The flag on an ordinary fragment.
+    {
+        Datagram d = dgrams[1][0];
+        ASSERT_EQ(parse_header(d)->flags & flags::keyframe, 0);
+        d[6] |= flags::periodic;
+        fix_crc(d);
+        Decoder dec;
+        for (const auto& k : dgrams[0])
+            EXPECT_TRUE(dec.push(k, 0).ok());
+        const auto s = dec.push(d, 0);
+        ASSERT_FALSE(s.ok());
+        EXPECT_NE(s.error().message.find("periodic flag"), std::string::npos) << s.error().message;
+        EXPECT_EQ(dec.counters().malformed, 1u);
+    }
+    // Fragments of one topology that disagree on the period: within a frame, and in the next
+    // keyframe of the same topology id.
+    for (size_t frame : {0u, 2u}) {
+        Datagram d = dgrams[frame][1];
+        const size_t off1 = kHeaderBytes + 4;  // fragment 1: no metadata block
+        ASSERT_EQ(d[off1], kAround);
+        d[off1] = kAround + 1;
+        fix_crc(d);
+        Decoder dec;
+        EXPECT_TRUE(dec.push(dgrams[0][0], 0).ok());
+        const auto s = dec.push(d, 0);
+        ASSERT_FALSE(s.ok());
+        EXPECT_NE(s.error().message.find("disagrees"), std::string::npos) << s.error().message;
+        EXPECT_EQ(dec.counters().malformed, 1u);
+    }
+    // A keyframe fragment without the flag among periodic ones of the same frame.
+    {
+        Datagram d = dgrams[0][1];
+        d[6] &= uint8_t(~flags::periodic);
+        d.erase(d.begin() + long(kHeaderBytes + 4), d.begin() + long(kHeaderBytes + 8));
+        const uint16_t pb = uint16_t(d.size() - kHeaderBytes);
+        d[50] = uint8_t(pb), d[51] = uint8_t(pb >> 8);
+        fix_crc(d);
+        Decoder dec;
+        EXPECT_TRUE(dec.push(dgrams[0][0], 0).ok());
+        EXPECT_FALSE(dec.push(d, 0).ok());
+        EXPECT_EQ(dec.counters().malformed, 1u);
+    }
+}
+
+TEST(Wire, EncoderChecksThePeriodAndAChangeOfPeriodIsANewTopology) {
+    auto enc = Encoder::create({kStream, 1400, 60});
+    ASSERT_TRUE(enc.ok());
+    const auto open = sleeve_topology({0, 0});
+    ASSERT_TRUE(enc->encode(sleeve_frame(0, open), {}).ok());
+    EXPECT_EQ(enc->topology_id(), 1u);
+    // The same grid closed on itself: other faces, a new topology and a keyframe.
+    auto d = enc->encode(sleeve_frame(1, sleeve_topology()), {});
+    ASSERT_TRUE(d.ok());
+    EXPECT_EQ(enc->topology_id(), 2u);
+    EXPECT_NE(parse_header((*d)[0])->flags & flags::keyframe, 0);
+    EXPECT_NE(parse_header((*d)[0])->flags & flags::periodic, 0);
+    ASSERT_TRUE(enc->encode(sleeve_frame(2, sleeve_topology()), {}).ok());
+    EXPECT_EQ(enc->topology_id(), 2u);  // the same grid and period in a new object
+    auto o = enc->encode(sleeve_frame(3, open), {});
+    ASSERT_TRUE(o.ok());
+    EXPECT_EQ(enc->topology_id(), 3u);
+    EXPECT_EQ(parse_header((*o)[0])->flags & flags::periodic, 0);
+
+    auto refused = [&](core::MeshTopology t, const std::string& why) {
+        auto e = Encoder::create({kStream, 1400, 60});
+        auto r = e->encode(sleeve_frame(0, std::make_shared<const core::MeshTopology>(t)), {});
+        ASSERT_FALSE(r.ok()) << why;
+        EXPECT_NE(r.error().message.find(why), std::string::npos) << r.error().message;
+    };
+    core::MeshTopology t = *sleeve_topology();
+    t.period = {2, 0};  // below kMinGridPeriod: not a period
+    refused(t, "period");
+    t.period = {kAround, -1};
+    refused(t, "period");
+    t = *sleeve_topology();
+    t.quads = open->quads;  // the seam's faces missing
+    refused(t, "quads");
+    t = *open;
+    t.quads = sleeve_topology()->quads;  // seam faces without a period
+    refused(t, "quads");
+    // (12, 0) is the corner (0, 0) on a sleeve 12 around.
+    t = *sleeve_topology();
+    t.grid_uv[1] = {kAround, 0};
+    t = core::MeshTopology::from_grid(t.grid_uv, t.period);
+    refused(t, "repeats");
+}
+
 }  // namespace
 }  // namespace skincap::net

@@ -20,15 +20,23 @@ ts -e skincap.type -e skincap.stream_id -e skincap.frame_id -e skincap.fragment_
 if ! diff -u "$dir/expected.tsv" "$dir/got.tsv"; then
   echo "FAIL: header fields differ"; cat "$dir/tshark.err"; exit 1
 fi
-# Every checksum verifies; the metadata of fragment 0 of each of the 3 frames.
+# Every checksum verifies; the metadata of fragment 0 of each of the 4 frames (the last one a
+# sleeve's keyframe).
 bad=$(ts -e skincap.checksum_good | grep -vc '^1$' || true)
 [ "$bad" = 0 ] || { echo "FAIL: $bad datagrams without a good CRC-32C"; exit 1; }
 meta=$(ts -Y skincap.flags.meta==1 -e skincap.frame_id -e skincap.meta.processing_latency_ns \
          -e skincap.meta.late_triggers -e skincap.total_vertices | tr '\t' ' ')
 want="0 4200000 1 800
 1 4200000 1 
-2 4200000 1 "
+2 4200000 1 
+3 4200000 1 60"
 [ "$meta" = "$want" ] || { echo "FAIL: metadata: got"; echo "$meta"; exit 1; }
+# The sleeve's period (12 around, open along) in its keyframe, and on no other datagram.
+per=$(ts -Y skincap.flags.periodic==1 -e skincap.frame_id -e skincap.period_u \
+        -e skincap.period_v -e skincap.total_vertices | tr '\t' ' ')
+[ "$per" = "3 12 0 60" ] || { echo "FAIL: period: got '$per'"; exit 1; }
+nper=$(ts -Y skincap.period_u -e skincap.frame_id | wc -l)
+[ "$nper" = 1 ] || { echo "FAIL: period fields on $nper datagrams"; exit 1; }
 ann=$(ts -Y skincap.type==2 -e skincap.announce.frame_rate_mhz -e skincap.announce.vertex_count \
         -e skincap.announce.keyframe_interval | tr '\t' ' ')
 [ "$ann" = "60000 800 60" ] || { echo "FAIL: announce: got '$ann'"; exit 1; }

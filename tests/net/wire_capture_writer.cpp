@@ -1,10 +1,12 @@
 // SPDX-License-Identifier: Apache-2.0
 // Writes real encoded datagrams for the tools that read them:
 //   wire_capture_writer pcap FILE EXPECTED  a pcap (Ethernet/IPv4/UDP to port 47800) of an
-//       announce and 3 frames (keyframe first) of a simulated 800-vertex mesh, and, per datagram,
-//       the fields the dissector test expects tshark to print (tab-separated)
+//       announce and 3 frames (keyframe first) of a simulated 800-vertex mesh, then a keyframe of
+//       a sleeve closed on itself (60 vertices, 12 around: period_u 12), and, per datagram, the
+//       fields the dissector test expects tshark to print (tab-separated)
 //   wire_capture_writer corpus DIR          the same datagrams, one file each, and all of them as
 //       one length-prefixed stream (the fuzz_wire seed corpus)
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <fstream>
@@ -38,6 +40,24 @@ std::vector<std::vector<uint8_t>> datagrams(std::vector<std::string>& expected) 
     auto enc = net::Encoder::create({stream, 1400, 60});
     if (!enc.ok())
         return {};
+    // After the open mesh, a periodic one (a new topology): 12 around (u wraps) by 5 along.
+    std::vector<cv::Point2i> uv;
+    for (int u = 0; u < 12; ++u)
+        for (int v = 0; v < 5; ++v)
+            uv.emplace_back(u, v);
+    core::MeshFrame sleeve;
+    sleeve.frame_index = seq.frames.size();
+    sleeve.capture_ns = int64_t(sleeve.frame_index) * 16'666'667;
+    sleeve.topology =
+        std::make_shared<const core::MeshTopology>(core::MeshTopology::from_grid(uv, {12, 0}));
+    for (const cv::Point2i& g : uv) {
+        const double a = 2 * M_PI * g.x / 12;
+        sleeve.pos_mm.emplace_back(float(40 * std::cos(a)), float(40 * std::sin(a)),
+                                   float(300 + 5 * g.y));
+        sleeve.state.push_back(core::VertexState::triangulated);
+    }
+    sleeve.update_report();
+    seq.frames.push_back(std::move(sleeve));
     for (const auto& f : seq.frames) {
         net::FrameHealth m;
         m.processing_latency_ns = 4'200'000;

@@ -84,13 +84,15 @@ int run(const StreamArgs& a) {
 
     const int64_t period_ns = int64_t(1e9 / a.rate_hz);
     const int64_t t0 = steady_ns() + period_ns;
-    std::shared_ptr<const core::MeshTopology> topology;  // one object while the grid is the same
+    // One object while the grid (and its period) is the same.
+    std::shared_ptr<const core::MeshTopology> topology;
     Progress progress("stream", files.size());
     for (size_t i = 0; i < files.size(); ++i) {
         auto mesh = core::read_ply(files[i]);
         if (!mesh)
             throw std::runtime_error(mesh.error().message);
-        if (topology && topology->grid_uv == mesh->topology->grid_uv)
+        if (topology && topology->grid_uv == mesh->topology->grid_uv &&
+            topology->period == mesh->topology->period)
             mesh->topology = topology;
         topology = mesh->topology;
         const int64_t slot = t0 + int64_t(i) * period_ns;

@@ -16,6 +16,7 @@ local F = {
   flags = ProtoField.uint8("skincap.flags", "Flags", base.HEX),
   flag_key = ProtoField.bool("skincap.flags.keyframe", "Keyframe (grid coordinates)", 8, nil, 0x01),
   flag_meta = ProtoField.bool("skincap.flags.meta", "Metadata block", 8, nil, 0x02),
+  flag_periodic = ProtoField.bool("skincap.flags.periodic", "Periodic topology (period_u/v)", 8, nil, 0x04),
   stream_id = ProtoField.uint32("skincap.stream_id", "Stream id", base.HEX),
   topology_id = ProtoField.uint32("skincap.topology_id", "Topology id"),
   frame_id = ProtoField.uint64("skincap.frame_id", "Frame id"),
@@ -41,6 +42,8 @@ local F = {
   late_triggers = ProtoField.uint32("skincap.meta.late_triggers", "Late triggers (cumulative)"),
   failed_sends = ProtoField.uint32("skincap.meta.failed_sends", "Failed sends (cumulative)"),
   total_vertices = ProtoField.uint32("skincap.total_vertices", "Vertices in the topology"),
+  period_u = ProtoField.uint16("skincap.period_u", "Grid period along u (0: open)"),
+  period_v = ProtoField.uint16("skincap.period_v", "Grid period along v (0: open)"),
   bitstream = ProtoField.bytes("skincap.bitstream", "Vertex bitstream"),
   -- announce
   keyframe_interval = ProtoField.uint16("skincap.announce.keyframe_interval", "Keyframe interval [frames]"),
@@ -99,6 +102,7 @@ local function dissect(tvb, pinfo, root)
   local ft = t:add_le(F.flags, tvb(6, 1))
   ft:add(F.flag_key, tvb(6, 1))
   ft:add(F.flag_meta, tvb(6, 1))
+  ft:add(F.flag_periodic, tvb(6, 1))
   t:add_le(F.stream_id, tvb(8, 4))
   t:add_le(F.topology_id, tvb(12, 4))
   t:add_le(F.frame_id, tvb(16, 8))
@@ -152,6 +156,12 @@ local function dissect(tvb, pinfo, root)
   if bit32.band(flags, 0x01) ~= 0 and tvb:len() >= off + 4 then
     t:add_le(F.total_vertices, tvb(off, 4))
     off = off + 4
+    -- A topology closed on itself (a sleeve's seam): its period follows total_vertices.
+    if bit32.band(flags, 0x04) ~= 0 and tvb:len() >= off + 4 then
+      t:add_le(F.period_u, tvb(off, 2))
+      t:add_le(F.period_v, tvb(off + 2, 2))
+      off = off + 4
+    end
   end
   if tvb:len() > off then t:add(F.bitstream, tvb(off)) end
   local first = tvb(44, 4):le_uint()

@@ -50,8 +50,12 @@ Status write_ply(const std::filesystem::path& file, const MeshFrame& f) {
     h << "ply\nformat binary_little_endian 1.0\n"
       << "comment skincap mesh frame, millimetres, left-camera frame (x right, y down, z forward)\n"
       << "comment frame_index " << f.frame_index << "\n"
-      << "comment capture_ns " << f.capture_ns << "\n"
-      << "element vertex " << t.vertex_count() << "\n"
+      << "comment capture_ns " << f.capture_ns << "\n";
+    // A fabric closed on itself (a sleeve's seam): the reader rebuilds neighbours across it. Only
+    // then: open topologies are written as before the period existed.
+    if (t.period != cv::Point2i(0, 0))
+        h << "comment skincap_period " << t.period.x << " " << t.period.y << "\n";
+    h << "element vertex " << t.vertex_count() << "\n"
       << "property float x\nproperty float y\nproperty float z\n"
       << "property int u\nproperty int v\nproperty uchar state\n"
       << "element face " << t.quads.size() << "\n"
@@ -96,6 +100,7 @@ Result<MeshFrame> parse_ply(const std::string& bytes, const std::string& name) {
     std::string current;
     bool face_list_ok = false;
     MeshFrame f;
+    cv::Point2i period{0, 0};
     int lineno = 0;
     while (std::getline(header, line)) {
         ++lineno;
@@ -120,6 +125,18 @@ Result<MeshFrame> parse_ply(const std::string& bytes, const std::string& name) {
                 ls >> f.frame_index;
             if (key == "capture_ns")
                 ls >> f.capture_ns;
+            if (key == "skincap_period") {
+                long long pu = -1, pv = -1;
+                ls >> pu >> pv;
+                // Twice the coordinate bound: a larger period could never wrap a vertex.
+                auto valid = [](long long x) {
+                    return x == 0 || (x >= kMinGridPeriod && x <= 2LL * kMaxGridCoord);
+                };
+                if (ls.fail() || !valid(pu) || !valid(pv))
+                    return bad("skincap_period must be two periods, each 0 or 3.." +
+                               std::to_string(2 * kMaxGridCoord));
+                period = {int(pu), int(pv)};
+            }
         } else if (kw == "element") {
             std::string el;
             long long n = -1;
@@ -171,6 +188,9 @@ Result<MeshFrame> parse_ply(const std::string& bytes, const std::string& name) {
     topo->grid_uv.resize(nvert);
     f.pos_mm.resize(nvert);
     f.state.resize(nvert);
+    // Corners repeat where their coordinates do, wrapped on a periodic axis.
+    MeshTopology wrap;
+    wrap.period = period;
     std::set<std::pair<int32_t, int32_t>> seen;
     for (size_t i = 0; i < nvert; ++i) {
         float xyz[3];
@@ -189,7 +209,8 @@ Result<MeshFrame> parse_ply(const std::string& bytes, const std::string& name) {
         if (std::abs(uv[0]) > kMaxGridCoord || std::abs(uv[1]) > kMaxGridCoord)
             return parse_err(name,
                              "vertex " + std::to_string(i) + ": grid coordinates out of range");
-        if (!seen.insert({uv[0], uv[1]}).second)
+        const cv::Point2i w = wrap.wrapped({uv[0], uv[1]});
+        if (!seen.insert({w.x, w.y}).second)
             return parse_err(name, "vertex " + std::to_string(i) + ": grid coordinates (" +
                                        std::to_string(uv[0]) + "," + std::to_string(uv[1]) +
                                        ") appear twice");
@@ -214,8 +235,8 @@ Result<MeshFrame> parse_ply(const std::string& bytes, const std::string& name) {
     }
     if (p != stop)
         return parse_err(name, "trailing bytes after the last face");
-    // Neighbours follow from the grid; the faces are kept as stored.
-    *topo = MeshTopology::from_grid(std::move(topo->grid_uv));
+    // Neighbours follow from the grid and its period; the faces are kept as stored.
+    *topo = MeshTopology::from_grid(std::move(topo->grid_uv), period);
 
     topo->quads = std::move(quads);
     f.topology = std::move(topo);

@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <string>
 #include <unordered_map>
+#include <vector>
 
 #include <opencv2/core/persistence.hpp>
 
@@ -15,6 +16,8 @@ namespace {
 int64_t grid_key(cv::Point2i p) {
     return (int64_t(p.x) << 32) ^ int64_t(uint32_t(p.y));
 }
+
+constexpr int kMaxGridCoord = 1 << 20;  // |u|, |v| bound of grid_uv
 
 }  // namespace
 
@@ -38,8 +41,13 @@ Status save_rest_model(const std::filesystem::path& file, const RestModel& m) {
         }
         fs << "skincap_rest_model_version" << 1 << "square_mm" << m.square_mm << "mu_mm" << m.mu_mm
            << "sigma_mm" << m.sigma_mm << "right_rotation" << m.right_rotation << "right_offset"
-           << m.right_offset << "grid_uv" << uv << "rest_pos_mm" << pos << "rest_px_left" << px0
-           << "rest_px_right" << px1 << "polarity" << pol;
+           << m.right_offset << "grid_uv" << uv;
+        // A fabric closed on itself (a sleeve's seam); absent for an open one, as before the
+        // period existed.
+        if (m.topology->period != cv::Point2i(0, 0))
+            fs << "grid_period" << std::vector<int>{m.topology->period.x, m.topology->period.y};
+        fs << "rest_pos_mm" << pos << "rest_px_left" << px0 << "rest_px_right" << px1 << "polarity"
+           << pol;
     });
 }
 
@@ -72,6 +80,23 @@ Result<RestModel> load_rest_model(const std::filesystem::path& file) {
             !st)
             return st.error();
         const int n = uv.rows;
+        // Optional: absent in files of open fabrics (and in every file older than the key).
+        cv::Point2i period{0, 0};
+        if (const cv::FileNode gp = fs["grid_period"]; !gp.empty()) {
+            // Twice the coordinate bound: a larger period could never wrap a vertex.
+            auto valid = [](const cv::FileNode& x) {
+                return x.isInt() &&
+                       (int(x) == 0 || (int(x) >= kMinGridPeriod && int(x) <= 2 * kMaxGridCoord));
+            };
+            if (!gp.isSeq() || gp.size() != 2 || !valid(gp[0]) || !valid(gp[1]))
+                return make_error(Errc::parse_error,
+                                  name + ": key 'grid_period' must be [u, v], each 0 or " +
+                                      std::to_string(kMinGridPeriod) + ".." +
+                                      std::to_string(2 * kMaxGridCoord));
+            period = {int(gp[0]), int(gp[1])};
+        }
+        MeshTopology wrap;  // corners repeat where their coordinates do, wrapped
+        wrap.period = period;
         if (!(m.square_mm > 0) || !(m.mu_mm > 0) || !(m.sigma_mm >= 0))
             return make_error(Errc::parse_error,
                               name + ": square_mm, mu_mm, sigma_mm out of range");
@@ -79,9 +104,9 @@ Result<RestModel> load_rest_model(const std::filesystem::path& file) {
         std::unordered_map<int64_t, int> seen;
         for (int i = 0; i < n; ++i) {
             grid[size_t(i)] = {uv.at<int>(i, 0), uv.at<int>(i, 1)};
-            if (std::abs(grid[size_t(i)].x) > (1 << 20) ||
-                std::abs(grid[size_t(i)].y) > (1 << 20) ||
-                !seen.emplace(grid_key(grid[size_t(i)]), i).second)
+            if (std::abs(grid[size_t(i)].x) > kMaxGridCoord ||
+                std::abs(grid[size_t(i)].y) > kMaxGridCoord ||
+                !seen.emplace(grid_key(wrap.wrapped(grid[size_t(i)])), i).second)
                 return make_error(Errc::parse_error, name + ": grid_uv row " + std::to_string(i) +
                                                          " out of range or repeated");
             m.rest_pos_mm.push_back(
@@ -91,7 +116,8 @@ Result<RestModel> load_rest_model(const std::filesystem::path& file) {
             m.polarity[0].push_back(pol.at<int8_t>(i, 0));
             m.polarity[1].push_back(pol.at<int8_t>(i, 1));
         }
-        m.topology = std::make_shared<MeshTopology>(MeshTopology::from_grid(std::move(grid)));
+        m.topology =
+            std::make_shared<MeshTopology>(MeshTopology::from_grid(std::move(grid), period));
         return m;
     } catch (const cv::Exception& e) {
         return make_error(Errc::parse_error, name + ": " + e.what());

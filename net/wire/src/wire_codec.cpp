@@ -349,8 +349,26 @@ Status decode_fragment(const Header& h, std::span<const uint8_t> payload,
         off += 4;
         if (out.total_vertices > kMaxVertices)
             return make_error(Errc::parse_error, where + ": total_vertices above the limit");
+        if (h.flags & flags::periodic) {
+            if (payload.size() < off + 4)
+                return make_error(Errc::parse_error, where + ": period_u/period_v truncated");
+            out.period = {get_u16(payload.data() + off), get_u16(payload.data() + off + 2)};
+            off += 4;
+            auto valid = [](int p) {
+                return p == 0 || (p >= kMinWirePeriod && p <= kMaxWirePeriod);
+            };
+            if (!valid(out.period.x) || !valid(out.period.y) || out.period == cv::Point2i(0, 0))
+                return make_error(Errc::parse_error,
+                                  where + ": period (" + std::to_string(out.period.x) + ", " +
+                                      std::to_string(out.period.y) +
+                                      ") invalid: each 0 or 3..32767, not both 0");
+        }
         if (uint64_t(h.first_vertex) + h.vertex_count > out.total_vertices)
             return make_error(Errc::parse_error, where + ": vertex range beyond total_vertices");
+    } else if (h.flags & flags::periodic) {
+        return make_error(
+            Errc::parse_error,
+            where + ": periodic flag on a fragment without topology (not a keyframe)");
     } else if (uv_range.size() != h.vertex_count) {
         return make_error(Errc::internal, where + ": grid coordinates of the range missing");
     }

@@ -25,6 +25,7 @@ constexpr size_t kClosedFramesKept = 256;  // closed frame ids remembered to tel
 
 struct Topo {
     uint32_t total = 0;
+    cv::Point2i period{0, 0};  // every keyframe fragment of the id carries the same
     std::vector<cv::Point2i> uv;
     std::vector<uint8_t> known;
     size_t n_known = 0;
@@ -87,6 +88,7 @@ struct Decoder::Impl {
         Topo& t = it->second;
         if (fresh) {
             t.total = fc.total_vertices;
+            t.period = fc.period;
             t.uv.assign(t.total, {0, 0});
             t.known.assign(t.total, 0);
             t.last_pos.assign(t.total, {0, 0, 0});
@@ -94,7 +96,7 @@ struct Decoder::Impl {
                 topos.erase(topos.begin());
             if (!topo_for(h.topology_id))
                 return false;  // an old id, already forgotten
-        } else if (t.total != fc.total_vertices) {
+        } else if (t.total != fc.total_vertices || t.period != fc.period) {
             return false;
         }
         for (size_t i = 0; i < fc.uv.size(); ++i) {
@@ -109,13 +111,18 @@ struct Decoder::Impl {
             ++t.n_known;
         }
         if (t.n_known == t.total && !t.mesh && !t.bad) {
+            // Corners repeat where their coordinates do, wrapped on a periodic axis.
+            core::MeshTopology wrap;
+            wrap.period = t.period;
             std::set<std::pair<int, int>> seen;
-            for (const auto& g : t.uv)
-                if (!seen.emplace(g.x, g.y).second)
+            for (const auto& g : t.uv) {
+                const cv::Point2i w = wrap.wrapped(g);
+                if (!seen.emplace(w.x, w.y).second)
                     t.bad = true;
+            }
             if (!t.bad)
-                t.mesh =
-                    std::make_shared<const core::MeshTopology>(core::MeshTopology::from_grid(t.uv));
+                t.mesh = std::make_shared<const core::MeshTopology>(
+                    core::MeshTopology::from_grid(t.uv, t.period));
         }
         return true;
     }
@@ -323,7 +330,8 @@ struct Decoder::Impl {
             const Header& f = pit->second.h;
             if (f.fragment_count != h.fragment_count || f.topology_id != h.topology_id ||
                 f.capture_ns != h.capture_ns ||
-                (f.flags & flags::keyframe) != (h.flags & flags::keyframe))
+                (f.flags & (flags::keyframe | flags::periodic)) !=
+                    (h.flags & (flags::keyframe | flags::periodic)))
                 return reject(c.malformed, Errc::parse_error,
                               where + ": disagrees with the frame's other fragments");
             if (pit->second.frags[h.fragment_index])
@@ -333,12 +341,23 @@ struct Decoder::Impl {
             return reject(c.malformed, Errc::parse_error,
                           where + ": metadata flag must be set on fragment 0 only");
 
+        if ((h.flags & flags::periodic) && !(h.flags & flags::keyframe))
+            return reject(c.malformed, Errc::parse_error,
+                          where + ": periodic flag on a fragment that is not a keyframe");
+
         Frag f;
         f.h = h;
         if (h.flags & flags::keyframe) {
             auto s = detail::decode_fragment(h, p, {}, f.content);
             if (!s.ok())
                 return reject(c.malformed, s.error().code, s.error().message);
+            if (const Topo* t = topo_for(h.topology_id); t && t->period != f.content.period)
+                return reject(c.malformed, Errc::parse_error,
+                              where + ": period (" + std::to_string(f.content.period.x) + ", " +
+                                  std::to_string(f.content.period.y) +
+                                  ") disagrees with topology " + std::to_string(h.topology_id) +
+                                  "'s (" + std::to_string(t->period.x) + ", " +
+                                  std::to_string(t->period.y) + ")");
             if (!learn_topology(h, f.content))
                 return reject(c.malformed, Errc::parse_error,
                               where + ": grid coordinates contradict topology " +

@@ -10,28 +10,36 @@
 namespace skincap::net {
 namespace {
 
-// The wire rebuilds faces from the grid (core::MeshTopology::from_grid): a topology whose
-// grid coordinates repeat, leave int16, or whose faces differ from that rule cannot be sent.
+// The wire rebuilds faces from the grid and its period (core::MeshTopology::from_grid): a
+// topology whose grid coordinates repeat (as corners: wrapped on a periodic axis), leave int16,
+// whose period the wire cannot carry, or whose faces differ from that rule cannot be sent.
 Status check_topology(const core::MeshTopology& t) {
+    auto period_ok = [](int p) { return p == 0 || (p >= kMinWirePeriod && p <= kMaxWirePeriod); };
+    if (!period_ok(t.period.x) || !period_ok(t.period.y))
+        return make_error(Errc::invalid_argument,
+                          "frame topology: period (" + std::to_string(t.period.x) + ", " +
+                              std::to_string(t.period.y) + ") not 0 or 3..32767");
     std::map<std::pair<int, int>, size_t> seen;
     for (size_t i = 0; i < t.grid_uv.size(); ++i) {
         const auto& g = t.grid_uv[i];
         if (g.x < INT16_MIN || g.x > INT16_MAX || g.y < INT16_MIN || g.y > INT16_MAX)
             return make_error(Errc::invalid_argument, "frame topology: grid_uv of vertex " +
                                                           std::to_string(i) + " outside int16");
-        if (!seen.emplace(std::pair{g.x, g.y}, i).second)
+        const cv::Point2i w = t.wrapped(g);
+        if (!seen.emplace(std::pair{w.x, w.y}, i).second)
             return make_error(Errc::invalid_argument, "frame topology: grid_uv of vertex " +
                                                           std::to_string(i) +
                                                           " repeats another vertex's");
     }
-    if (t.quads != core::MeshTopology::from_grid(t.grid_uv).quads)
+    if (t.quads != core::MeshTopology::from_grid(t.grid_uv, t.period).quads)
         return make_error(Errc::invalid_argument,
                           "frame topology: quads are not those of MeshTopology::from_grid");
     return {};
 }
 
+// A change of period is a change of topology: the faces across the seam differ.
 bool same_grid(const core::MeshTopology& a, const core::MeshTopology& b) {
-    return a.grid_uv == b.grid_uv;
+    return a.grid_uv == b.grid_uv && a.period == b.period;
 }
 
 }  // namespace
@@ -93,6 +101,8 @@ Result<std::vector<std::vector<uint8_t>>> Encoder::encode(const core::MeshFrame&
         key = true;
     }
     topology_ = frame.topology;
+    // Open topologies are coded exactly as before the period existed.
+    const bool periodic = key && topo.period != cv::Point2i(0, 0);
 
     const size_t max = config_.max_payload_bytes;
     std::vector<std::vector<uint8_t>> out;
@@ -107,6 +117,11 @@ Result<std::vector<std::vector<uint8_t>>> Encoder::encode(const core::MeshFrame&
         if (key) {
             d.resize(d.size() + 4);
             detail::put_u32(d.data() + d.size() - 4, uint32_t(n));
+            if (periodic) {
+                d.resize(d.size() + 4);
+                detail::put_u16(d.data() + d.size() - 4, uint16_t(topo.period.x));
+                detail::put_u16(d.data() + d.size() - 2, uint16_t(topo.period.y));
+            }
         }
         detail::BitWriter w(d);
         detail::VertexCoder vc;
@@ -125,7 +140,8 @@ Result<std::vector<std::vector<uint8_t>>> Encoder::encode(const core::MeshFrame&
         if (i == first && n > 0)
             return make_error(Errc::internal, where + ": a vertex does not fit one datagram");
         Header h;
-        h.flags = uint8_t((key ? flags::keyframe : 0) | (with_meta ? flags::meta : 0));
+        h.flags = uint8_t((key ? flags::keyframe : 0) | (with_meta ? flags::meta : 0) |
+                          (periodic ? flags::periodic : 0));
         h.stream_id = config_.stream_id;
         h.topology_id = topology_id_;
         h.frame_id = frame.frame_index;

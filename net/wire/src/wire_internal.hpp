@@ -226,6 +226,7 @@ struct FragmentContent {
     core::FrameReport report;
     FrameHealth meta;
     uint32_t total_vertices = 0;  // keyframes only
+    cv::Point2i period{0, 0};     // keyframes with flags::periodic only
     std::vector<cv::Point2i> uv;  // keyframes: from the stream; ordinary: copied in
     std::vector<QPos> q;
     std::vector<uint8_t> state;

@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "skincap/core/io/ply.hpp"
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -41,6 +42,30 @@ MeshFrame make_frame() {
     return f;
 }
 
+// A sleeve closed on itself: 8 around (u, period 8: quads between u = 7 and u = 0) by 4 along.
+MeshFrame make_sleeve_frame() {
+    std::vector<cv::Point2i> uv;
+    for (int u = 0; u < 8; ++u)
+        for (int v = 0; v < 4; ++v)
+            uv.push_back({u, v});
+    MeshFrame f;
+    f.topology = std::make_shared<MeshTopology>(MeshTopology::from_grid(uv, {8, 0}));
+    f.frame_index = 7;
+    f.capture_ns = 99;
+    for (size_t i = 0; i < uv.size(); ++i) {
+        const double a = 2 * M_PI * uv[i].x / 8;
+        f.pos_mm.push_back({float(40 * std::cos(a)), float(40 * std::sin(a)), float(5 * uv[i].y)});
+        f.state.push_back(VertexState(i % 4));
+    }
+    f.update_report();
+    return f;
+}
+
+std::string file_bytes(const fs::path& p) {
+    std::ifstream is(p, std::ios::binary);
+    return std::string((std::istreambuf_iterator<char>(is)), {});
+}
+
 TEST(Ply, RoundTripsExactly) {
     TempDir tmp;
     const MeshFrame f = make_frame();
@@ -59,15 +84,46 @@ TEST(Ply, RoundTripsExactly) {
     EXPECT_EQ(r->topology->quads, f.topology->quads);
     // 7x6 grid minus one vertex: 6*5 quads minus the 4 that touch the hole.
     EXPECT_EQ(f.topology->quads.size(), 26u);
+    EXPECT_EQ(r->topology->period, cv::Point2i(0, 0));
+    // An open topology's file has no period line: byte for byte as before the period existed.
+    EXPECT_EQ(file_bytes(tmp.path / "f.ply").find("skincap_period"), std::string::npos);
 }
 
-TEST(Ply, ReadBackByMeshio) {
-    // A real reader from Debian (python3-meshio) must read the same vertices, properties and quads.
-    if (std::system("/usr/bin/python3 -c 'import meshio' 2>/dev/null") != 0) {
-        GTEST_SKIP() << "python3-meshio not installed (scripts/install-deps.sh installs it)";
-    }
+TEST(Ply, PeriodicTopologyRoundTripsWithItsSeam) {
     TempDir tmp;
-    const MeshFrame f = make_frame();
+    const MeshFrame f = make_sleeve_frame();
+    ASSERT_EQ(f.topology->quads.size(), 8u * 3u);  // 7 x 3 open, 8 x 3 closed
+    ASSERT_TRUE(write_ply(tmp.path / "s.ply", f).ok());
+    const std::string bytes = file_bytes(tmp.path / "s.ply");
+    EXPECT_NE(bytes.find("comment skincap_period 8 0\n"), std::string::npos);
+    auto r = read_ply(tmp.path / "s.ply");
+    ASSERT_TRUE(r.ok()) << r.error().message;
+    EXPECT_EQ(r->topology->period, cv::Point2i(8, 0));
+    EXPECT_EQ(r->topology->grid_uv, f.topology->grid_uv);
+    EXPECT_EQ(r->topology->quads, f.topology->quads);
+    EXPECT_EQ(r->topology->neighbours, f.topology->neighbours);  // across the seam
+    EXPECT_EQ(r->topology->neighbours[0][2], 7 * 4);             // -u of (0, 0) is (7, 0)
+    EXPECT_EQ(r->pos_mm, f.pos_mm);
+    EXPECT_EQ(r->state, f.state);
+
+    auto fails_with = [&](const std::string& line, const std::string& what) {
+        std::string b = bytes;
+        b.replace(b.find("comment skincap_period 8 0"), 26, line);
+        auto p = parse_ply(b, "x.ply");
+        ASSERT_FALSE(p.ok()) << line;
+        EXPECT_NE(p.error().message.find(what), std::string::npos) << p.error().message;
+    };
+    fails_with("comment skincap_period 2 0", "skincap_period must be");
+    fails_with("comment skincap_period 8 -1", "skincap_period must be");
+    fails_with("comment skincap_period 8", "skincap_period must be");
+    fails_with("comment skincap_period x 0", "skincap_period must be");
+    // Period 4: (4, v) and (0, v) are the same corner.
+    fails_with("comment skincap_period 4 0", "appear twice");
+}
+
+// A real reader from Debian (python3-meshio) must read the same vertices, properties and quads.
+void expect_meshio_reads(const MeshFrame& f) {
+    TempDir tmp;
     ASSERT_TRUE(write_ply(tmp.path / "f.ply", f).ok());
     const fs::path script = tmp.path / "read.py", out = tmp.path / "out.txt";
     std::ofstream(script)
@@ -105,6 +161,18 @@ TEST(Ply, ReadBackByMeshio) {
             in >> idx;
             EXPECT_EQ(idx, f.topology->quads[k][j]);
         }
+}
+
+bool have_meshio() {
+    return std::system("/usr/bin/python3 -c 'import meshio' 2>/dev/null") == 0;
+}
+
+TEST(Ply, ReadBackByMeshio) {
+    if (!have_meshio())
+        GTEST_SKIP() << "python3-meshio not installed (scripts/install-deps.sh installs it)";
+    expect_meshio_reads(make_frame());
+    // The period line is a comment: a periodic file reads the same, seam quads included.
+    expect_meshio_reads(make_sleeve_frame());
 }
 
 TEST(Ply, RejectsMalformedFilesWithTheReason) {

@@ -2,8 +2,10 @@
 #include "skincap/core/io/rest_model_file.hpp"
 #include "skincap/core/track/rest_model.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <map>
 
 #include <gtest/gtest.h>
@@ -100,6 +102,12 @@ TEST(RestModel, SavesAndLoads) {
     EXPECT_EQ(back->polarity[0], m->polarity[0]);
     EXPECT_DOUBLE_EQ(back->mu_mm, m->mu_mm);
     EXPECT_EQ(back->topology->quads, m->topology->quads);
+    EXPECT_EQ(back->topology->period, cv::Point2i(0, 0));
+    {  // an open fabric's file has no period key (as before it existed)
+        std::ifstream in(file);
+        const std::string text((std::istreambuf_iterator<char>(in)), {});
+        EXPECT_EQ(text.find("grid_period"), std::string::npos);
+    }
     // A damaged file names the key.
     {
         cv::FileStorage fs(file.string(), cv::FileStorage::WRITE);
@@ -110,6 +118,58 @@ TEST(RestModel, SavesAndLoads) {
     EXPECT_NE(bad.error().message.find("mu_mm"), std::string::npos) << bad.error().message;
     std::filesystem::remove(file);
     EXPECT_EQ(load_rest_model(file).error().code, Errc::not_found);
+}
+
+// A sleeve closed on itself: the rest grid made periodic along u with its own width, so that
+// the last column meets the first across the seam.
+TEST(RestModel, SavesAndLoadsAPeriodicGrid) {
+    const StereoCalibration c = rig();
+    const Truth t = make_scene(c, 20);
+    auto m = build_rest_model(t.corners, c, 20, {});
+    ASSERT_TRUE(m.ok()) << m.error().message;
+    const auto& g = m->topology->grid_uv;
+    int u0 = g[0].x, u1 = g[0].x;
+    for (const auto& p : g)
+        u0 = std::min(u0, p.x), u1 = std::max(u1, p.x);
+    const cv::Point2i period{u1 - u0 + 1, 0};
+    ASSERT_GE(period.x, kMinGridPeriod);
+    const size_t open_quads = m->topology->quads.size();
+    m->topology = std::make_shared<MeshTopology>(MeshTopology::from_grid(g, period));
+    ASSERT_GT(m->topology->quads.size(), open_quads);  // the seam's
+    const auto file = std::filesystem::temp_directory_path() / "skincap-rest-model-periodic.yml";
+    ASSERT_TRUE(save_rest_model(file, *m).ok());
+    auto back = load_rest_model(file);
+    ASSERT_TRUE(back.ok()) << back.error().message;
+    EXPECT_EQ(back->topology->period, period);
+    EXPECT_EQ(back->topology->grid_uv, m->topology->grid_uv);
+    EXPECT_EQ(back->topology->quads, m->topology->quads);
+    EXPECT_EQ(back->topology->neighbours, m->topology->neighbours);
+
+    std::string text;
+    {
+        std::ifstream in(file);
+        text.assign((std::istreambuf_iterator<char>(in)), {});
+    }
+    const size_t at = text.find("grid_period:");
+    ASSERT_NE(at, std::string::npos);
+    const size_t eol = text.find('\n', at);
+    auto fails_with = [&](const std::string& value, const std::string& what) {
+        std::string bad = text;
+        bad.replace(at, eol - at, "grid_period: " + value);
+        std::ofstream(file) << bad;
+        auto r = load_rest_model(file);
+        ASSERT_FALSE(r.ok()) << value;
+        EXPECT_NE(r.error().message.find(file.string()), std::string::npos);
+        EXPECT_NE(r.error().message.find(what), std::string::npos) << r.error().message;
+    };
+    fails_with("[ 2, 0 ]", "'grid_period'");
+    fails_with("[ " + std::to_string(period.x) + ", -3 ]", "'grid_period'");
+    fails_with("[ " + std::to_string(period.x) + " ]", "'grid_period'");
+    fails_with("[ 8.5, 0 ]", "'grid_period'");
+    fails_with("7", "'grid_period'");
+    // One column narrower: the last column falls on the first.
+    fails_with("[ " + std::to_string(period.x - 1) + ", 0 ]", "repeated");
+    std::filesystem::remove(file);
 }
 
 TEST(RestModel, WrongSquareSizeOrNoFabricFails) {

@@ -3,8 +3,9 @@
 // `skincap recv`, and the input of `skincap export` and `skincap stream`.
 //   vertex: float x, y, z [mm, left-camera frame]; int u, v (grid coordinates); uchar state (0..3)
 //   face:   list uchar int vertex_indices (quads)
-// Header comments carry the frame index and capture time. Hand-written: Debian 12 packages no C++
-// PLY library, and the format is fixed and small.
+// Header comments carry the frame index and capture time, and for a topology closed on itself
+// (MeshTopology::period, a sleeve's seam) `comment skincap_period U V`; without it, open.
+// Hand-written: Debian 12 packages no C++ PLY library, and the format is fixed and small.
 #pragma once
 
 #include <filesystem>

@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: Apache-2.0
 // rest_model.yml: the rest model (track/rest_model.hpp) in OpenCV FileStorage YAML, so that a
-// restarted appliance resumes without a new rest pose. Errors name the file and the key.
+// restarted appliance resumes without a new rest pose. Errors name the file and the key. A fabric
+// closed on itself (MeshTopology::period) has the optional key `grid_period: [u, v]`; absent, open.
 #pragma once
 
 #include <filesystem>

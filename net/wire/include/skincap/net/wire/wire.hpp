@@ -36,7 +36,13 @@ enum class PacketType : uint8_t { frame = 1, announce = 2 };
 namespace flags {
 constexpr uint8_t keyframe = 0x01;  // payload carries the topology (grid coordinates) of its range
 constexpr uint8_t meta = 0x02;      // payload starts with the frame metadata block (fragment 0)
+// Keyframes of a topology closed on itself (core::MeshTopology::period, a sleeve's seam): the
+// payload carries period_u and period_v after total_vertices. Never on an ordinary fragment.
+constexpr uint8_t periodic = 0x04;
 }  // namespace flags
+// A periodic keyframe's period per axis: 0 (open) or kMinWirePeriod..kMaxWirePeriod, not both 0.
+constexpr int kMinWirePeriod = core::kMinGridPeriod;
+constexpr int kMaxWirePeriod = 32767;  // grid coordinates are int16
 
 // The fixed 56-byte header of every datagram, decoded.
 struct Header {
@@ -86,7 +92,8 @@ class Encoder {
 
     // Datagrams for one frame, in fragment order, each <= max_payload_bytes, transmit_ns 0 (stamp
     // with stamp_transmit). Fails (naming the vertex or field) on a frame without topology, sizes
-    // that disagree, a non-finite or out-of-range position, or a grid outside int16.
+    // that disagree, a non-finite or out-of-range position, a grid outside int16, or a period
+    // outside 0 and [kMinWirePeriod, kMaxWirePeriod].
     Result<std::vector<std::vector<uint8_t>>> encode(const core::MeshFrame& frame,
                                                      const FrameHealth& meta);
 
