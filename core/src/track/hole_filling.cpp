@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
 
 #include <Eigen/Geometry>
@@ -188,6 +189,25 @@ Result<size_t> HoleFiller::fill(const MeshTopology& topo, FillMethod method,
     auto measured = [&](int32_t j) {
         return j >= 0 && cur_known[size_t(j)] == 1 && prev_known[size_t(j)] == 1;
     };
+    // A source's offset at t-1 longer than twice the mean measured edge is not one square of
+    // fabric: the hidden vertex's t-1 position and the source's are of different times (a vertex
+    // long hidden behind a sleeve next to one that just joined across its seam). Carried over, it
+    // throws the fill across the arm; such sources are left out.
+    double edge_sum_mm = 0;
+    size_t edge_count = 0;
+    for (size_t i = 0; i < n; ++i) {
+        if (!measured(int32_t(i)))
+            continue;
+        for (size_t k = 0; k < 2; ++k) {
+            const int32_t j = topo.neighbours[i][k];
+            if (measured(j)) {
+                edge_sum_mm += (vec(prev_mm[i]) - vec(prev_mm[size_t(j)])).norm();
+                ++edge_count;
+            }
+        }
+    }
+    const double max_offset_mm = edge_count > 0 ? 2.0 * edge_sum_mm / double(edge_count)
+                                                : std::numeric_limits<double>::infinity();
     auto rotation = [&](int32_t jj) -> const Eigen::Matrix3d* {
         const size_t j = size_t(jj);
         if (rot_state_[j] == 0) {
@@ -220,7 +240,7 @@ Result<size_t> HoleFiller::fill(const MeshTopology& topo, FillMethod method,
         for (size_t q = begin; q < end; ++q) {
             const size_t i = size_t(order_[q]);
             Eigen::Vector3d x;
-            bool done = false;
+            bool done = false, stale = false;
             if (method != FillMethod::si && prev_known[i]) {
                 const Eigen::Vector3d xi0 = vec(prev_mm[i]);
                 // tti: the rotation applied is the mean of the sources' rotations (quaternions
@@ -250,8 +270,13 @@ Result<size_t> HoleFiller::fill(const MeshTopology& topo, FillMethod method,
                 for (int32_t j : topo.neighbours[i]) {
                     if (!usable(j))
                         continue;
+                    const Eigen::Vector3d offset = xi0 - vec(prev_mm[size_t(j)]);
+                    if (offset.norm() > max_offset_mm) {
+                        stale = true;
+                        continue;
+                    }
                     // atd: xi0 + (xj1 - xj0) = xj1 + (xi0 - xj0), the offset carried unturned.
-                    sum += vec(cur_mm[size_t(j)]) + rot * (xi0 - vec(prev_mm[size_t(j)]));
+                    sum += vec(cur_mm[size_t(j)]) + rot * offset;
                     ++m;
                 }
                 if (m > 0) {
@@ -259,7 +284,7 @@ Result<size_t> HoleFiller::fill(const MeshTopology& topo, FillMethod method,
                     done = true;
                 }
             }
-            if (!done && method == FillMethod::si)
+            if (!done && (method == FillMethod::si || stale))
                 done = extrapolate(i, x);
             if (!done)
                 mean_of_available(i, x);

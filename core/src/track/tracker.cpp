@@ -187,6 +187,20 @@ struct Tracker::Impl {
             nb_offset_mm.push_back({});
             has_nb_offset_mm.push_back({0, 0, 0, 0});
         }
+        // Vertex j found again at X (at p in both views) by the lattice's growth, with no motion.
+        void refound(size_t j, const cv::Point3d& X, const cv::Point2f p[2],
+                     const uint16_t angle[2]) {
+            pos_last_mm[j] = pos_prev_mm[j] = X;
+            has_motion[j] = 0;
+            state_last[j] = 0;
+            for (size_t v = 0; v < 2; ++v) {
+                View& w = view[v];
+                w.bright_angle[j] = angle[v];
+                w.px[j] = w.px_prev[j] = p[v];
+                w.found[j] = 1;
+                w.found_prev[j] = 0;
+            }
+        }
     };
     VertexTrack vt;
 
@@ -227,6 +241,7 @@ struct Tracker::Impl {
         size_t from;    // the border corner it continues from
         float step_px;  // length of the step continued, in the left view [px]
         bool curved;    // predicted along the arc through three corners of the line
+        int32_t refind = -1;  // the vertex already there (not found this frame), or -1: a new one
     };
     static constexpr int kExtendPasses = 4;  // rows that may join in one frame
     std::vector<cv::Point3d> ext_pred_mm;    // per proposal: the continued line [mm]
@@ -1103,9 +1118,15 @@ void Tracker::Impl::report(uint64_t frame_index, int64_t capture_ns, size_t n,
 // failed, are interpolated from the lattice around them; a corner with no known corner around stays
 // lost.
 void Tracker::Impl::estimate_occluded(const MeshTopology& T, size_t n) {
-    // Edge lengths of the last frame need both ends known then.
+    // Edge lengths of the last frame need both ends known then, and within twice the band (the
+    // stretch edge_ok allows): a corner hidden for long beside one found again, across a closed
+    // sleeve's seam, is many squares from it in their last positions.
+    const double len_band = 2.0 * prm.validity_c * sigma;
     auto last_len_ok = [&](size_t i, size_t j) {
-        return vt.state_last[i] <= 2 && vt.state_last[j] <= 2;
+        if (vt.state_last[i] > 2 || vt.state_last[j] > 2)
+            return false;
+        const double d = dist(vt.pos_last_mm[i], vt.pos_last_mm[j]);
+        return d >= mu - len_band && d <= mu + len_band;
     };
     ov_view.assign(n, -1);
     cand.clear();
@@ -1348,10 +1369,15 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
         if (!cur.valid[i] || !vt.view[0].found[i] || !vt.view[1].found[i])
             continue;
         for (int k = 0; k < 4; ++k) {
-            if (T.neighbours[i][size_t(k)] >= 0)
+            // A neighbour the lattice has but did not find in both views this frame (one that
+            // comes back round a closed sleeve, or out of a long occlusion, where its own
+            // prediction is stale) is looked for as a new corner would be, and found again.
+            const int32_t there = T.neighbours[i][size_t(k)];
+            if (there >= 0 && (cur.valid[size_t(there)] || (vt.view[0].found[size_t(there)] &&
+                                                             vt.view[1].found[size_t(there)])))
                 continue;
-            const cv::Point2i uv = T.grid_uv[i] + kStep[k];
-            if (known.count(key(uv)) || !ext_proposed.insert(key(uv)))
+            const cv::Point2i uv = there >= 0 ? T.grid_uv[size_t(there)] : T.grid_uv[i] + kStep[k];
+            if ((there < 0 && known.count(key(uv))) || !ext_proposed.insert(key(uv)))
                 continue;
             const int32_t back = T.neighbours[i][size_t((k + 2) % 4)];
             if (!valid(back)) {
@@ -1368,7 +1394,7 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
                     const cv::Point3d pred =
                         vt.pos_last_mm[i] + (vt.pos_last_mm[size_t(b)] - vt.pos_last_mm[size_t(a)]);
                     const cv::Point2f step = vt.view[0].px[size_t(b)] - vt.view[0].px[size_t(a)];
-                    props.push_back({uv, i, float(cv::norm(step)), false});
+                    props.push_back({uv, i, float(cv::norm(step)), false, there});
                     ext_pred_mm.push_back(pred);
                     break;
                 }
@@ -1381,7 +1407,7 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
             const cv::Point3d pred =
                 curved ? continue_arc(X1, X2, vt.pos_last_mm[size_t(back2)]) : 2.0 * X1 - X2;
             const cv::Point2f step = vt.view[0].px[i] - vt.view[0].px[size_t(back)];
-            props.push_back({uv, i, float(cv::norm(step)), curved});
+            props.push_back({uv, i, float(cv::norm(step)), curved, there});
             ext_pred_mm.push_back(pred);
         }
     }
@@ -1459,6 +1485,7 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
         return 0;
     // Copied only when a corner joins (the lattice grows: a new topology is made anyway).
     std::vector<cv::Point2i> grid;
+    size_t refound = 0;
     auto& one = ext_one;
     one.resize(1);
     for (size_t q = 0; q < left_ok.size(); ++q) {
@@ -1489,7 +1516,7 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
         // edge behind the corner it continues from along its line, else the parallel edge
         // there.
         int dir = 0;  // of the step from the corner it continues from
-        while (dir < 3 && T.grid_uv[from] + kStep[dir] != props[p].uv)
+        while (dir < 3 && key(T.grid_uv[from] + kStep[dir]) != key(props[p].uv))
             ++dir;
         auto edge_fits = [&](double d, int k) {
             if (edge_ok(d, 0.f))
@@ -1523,6 +1550,15 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
         }
         if (!consistent)
             continue;
+        if (props[p].refind >= 0) {
+            const size_t j = size_t(props[p].refind);
+            vt.refound(j, X, at, angle);
+            cur.state[j] = 0;
+            cur.pos_mm[j] = X;
+            cur.valid[j] = 1;  // a border corner for the next pass
+            ++refound;
+            continue;
+        }
         if (grid.empty())
             grid = T.grid_uv;
         grid.push_back(props[p].uv);
@@ -1532,10 +1568,10 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
         cur.valid.push_back(1);  // a border corner for the next pass
     }
     if (grid.empty())
-        return 0;
+        return refound;
     const size_t joined = grid.size() - n;
     topo = std::make_shared<MeshTopology>(MeshTopology::from_grid(std::move(grid), T.period));
-    return joined;
+    return joined + refound;
 }
 
 std::shared_ptr<const MeshTopology> Tracker::topology() const {
