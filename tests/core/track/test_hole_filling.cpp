@@ -231,6 +231,39 @@ TEST(HoleFilling, UnknownPreviousPositionFallsBackToNeighbourMean) {
     }
 }
 
+// A hidden vertex whose t-1 position is many squares from a source's (it was hidden long, beside a
+// vertex that just joined across a closed sleeve's seam) does not carry that offset over: it is
+// filled by continuing the grid lines through its known neighbours, about where it is, instead of
+// 200 mm off as the stale offset would put it.
+TEST(HoleFilling, AStaleOffsetIsLeftOutAndTheLinesContinued) {
+    const MeshTopology t = grid(6, 5);
+    const auto prev = plane(t);
+    const auto truth = moved(prev, Eigen::Matrix3d::Identity(), {3, -2, 1});
+    std::vector<uint8_t> known(t.vertex_count(), 1);
+    const size_t c = size_t(index_of(t, 5, 2));  // on the border: every source is on one side
+    known[c] = 0;
+    std::vector<cv::Point3f> stale_prev = prev;
+    stale_prev[c] += cv::Point3f(150, 120, -40);  // where it was long ago
+    const std::vector<uint8_t> prev_known(t.vertex_count(), 1);
+    for (FillMethod m : {FillMethod::atd, FillMethod::tti}) {
+        std::vector<cv::Point3f> cur = truth;
+        cur[c] = {};
+        std::vector<uint8_t> filled;
+        auto n = fill_holes(t, m, stale_prev, prev_known, cur, known, filled);
+        ASSERT_TRUE(n.ok());
+        EXPECT_EQ(*n, 1u);
+        // A plane: the continued line is exact.
+        EXPECT_LT(cv::norm(cur[c] - truth[c]), 1e-3) << fill_method_name(m);
+        // An offset of a square (a fresh t-1 position) is still carried as before.
+        std::vector<cv::Point3f> fresh = prev;
+        fresh[c] += cv::Point3f(4, 0, 0);
+        cur[c] = {};
+        ASSERT_TRUE(fill_holes(t, m, fresh, prev_known, cur, known, filled).ok());
+        EXPECT_LT(cv::norm(cur[c] - (truth[c] + cv::Point3f(4, 0, 0))), 1e-3)
+            << fill_method_name(m);
+    }
+}
+
 TEST(HoleFilling, UnreachableVerticesStayUnfilled) {
     // Two separate patches of lattice; the second hidden whole: nothing to interpolate from.
     std::vector<cv::Point2i> uv;

@@ -29,6 +29,8 @@ struct TrackRun {
     ScoreSummary score;
     size_t rest_vertices = 0, final_vertices = 0;
     double mu = 0, sigma = 0;
+    cv::Point2i period{0, 0};  // of the last frame's topology
+    size_t seam_quads = 0;     // its faces across the seam
 };
 
 TrackRun track_scenario(Scenario scenario, int frames, uint64_t seed = 3) {
@@ -46,12 +48,14 @@ TrackRun track_scenario(Scenario scenario, int frames, uint64_t seed = 3) {
     TrackRun run;
     if (!rest.ok())
         return run;
+    const int around = scene->fabric().around_squares;  // the seam scenario's closed sleeve
+    EXPECT_TRUE(close_around(*rest, around).ok());
     run.rest_vertices = rest->topology->vertex_count();
     run.mu = rest->mu_mm;
     run.sigma = rest->sigma_mm;
     auto tracker = Tracker::create(*rest, scene->calibration(), {});
     EXPECT_TRUE(tracker.ok());
-    Scorer scorer;
+    Scorer scorer(ScorerOptions{around});
     MeshFrame mesh;
     for (int f = 0; f < frames; ++f) {
         const int64_t t = int64_t(f) * 1'000'000'000LL / 60;
@@ -70,6 +74,18 @@ TrackRun track_scenario(Scenario scenario, int frames, uint64_t seed = 3) {
     }
     run.score = scorer.summary();
     run.final_vertices = mesh.pos_mm.size();
+    run.period = mesh.topology->period;
+    for (const auto& q : mesh.topology->quads) {
+        // A face across the seam: its corners' grid u (or v) differ by more than one square.
+        for (int a = 0; a < 4; ++a) {
+            const cv::Point2i d =
+                mesh.topology->grid_uv[q[size_t(a)]] - mesh.topology->grid_uv[q[size_t((a + 1) % 4)]];
+            if (std::abs(d.x) > 1 || std::abs(d.y) > 1) {
+                ++run.seam_quads;
+                break;
+            }
+        }
+    }
     const auto& s0 = run.score.state[0];
     const auto& s1 = run.score.state[1];
     const auto& s2 = run.score.state[2];
@@ -154,6 +170,29 @@ TEST(Tracker, StressSeedsKeepTheWholeVisibleSurface) {
     far.rmse_60_mm = 0.125, far.rmse_60_70_mm = 0.33, far.rmse_70_75_mm = 0.38;
     const TrackRun r2 = track_scenario(Scenario::stress, 60, 2);
     expect_whole_surface(r2.score, "stress seed 2", far);
+}
+
+// A closed sleeve (14 squares around) turning 316 degrees: the lattice grows round it and meets the
+// columns it started from across the seam, finds them again with their identity (no second vertex
+// for one corner, which the scorer counts as an identity error), and the mesh closes: faces across
+// the seam, never more vertices than the sleeve has corners. Before the lattice wrapped: 244
+// vertices for 196 corners, 48 of them duplicates; before lattice neighbours not found were looked
+// for as joining corners: 91.5 % at <= 60 deg, worst frame 46 %, joins waiting 2.7 frames (the
+// columns coming back round had only their stale predictions).
+TEST(Tracker, ClosedSleeveMeetsItselfAcrossTheSeam) {
+    const TrackRun r = track_scenario(Scenario::seam, 120);
+    EXPECT_EQ(r.period, cv::Point2i(14, 0));  // the rest lattice's u goes around (sim's v)
+    EXPECT_GE(r.seam_quads, 10u);             // a ring of faces across the seam, most rows
+    EXPECT_LE(r.final_vertices, 14u * 14u);
+    EXPECT_GE(r.final_vertices, 14u * 12u);
+    EXPECT_LE(r.score.state[0].rmse_mm, 0.1);
+    // The back of the sleeve, hidden for seconds, is interpolated (8.6 mm RMSE: the paper's fill
+    // drifts in so deep a hole); next to the columns found again it must not be thrown across the
+    // arm by last positions of another time (one-view 16 mm and fills 96 mm RMSE before those
+    // edges and offsets were left out).
+    EXPECT_LE(r.score.state[1].rmse_mm, 3.0);
+    EXPECT_LE(r.score.state[2].rmse_mm, 12.0);
+    expect_whole_surface(r.score, "seam");
 }
 
 // Seed 21 bends the elbow until the fabric on its outer side is stretched by 30 % (27.5 mm edges

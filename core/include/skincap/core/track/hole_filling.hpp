@@ -10,6 +10,10 @@
 //        steps: exact for a rigid motion, where atd is exact only for a translation)
 // atd and tti fill large holes ring by ring from their edge inwards, each ring using only the
 // known vertices and the rings before it.
+// A source whose offset to the hidden vertex at t-1 is longer than twice the mean measured edge is
+// left out (the two t-1 positions are of different times: a vertex long hidden beside one that
+// just joined across a closed sleeve's seam); with no source left, the grid lines through the
+// vertex's known neighbours are continued one step, as si begins.
 #pragma once
 
 #include <cstddef>
