@@ -272,8 +272,8 @@ DaemonConfig parse(const YAML::Node& root) {
           [&](const YAML::Node& n, const std::string& k) {
               const uint32_t a = u32(n, k, 0, 32767);
               if (a != 0 && a < uint32_t(core::kMinGridPeriod))
-                  throw Bad{k, "must be 0 (an open fabric) or at least 3, got " +
-                                   std::to_string(a)};
+                  throw Bad{k,
+                            "must be 0 (an open fabric) or at least 3, got " + std::to_string(a)};
               c.fabric_around_squares = int(a);
           }},
          {"state_dir",

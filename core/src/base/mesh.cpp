@@ -28,7 +28,8 @@ cv::Point2i MeshTopology::wrapped(cv::Point2i uv) const {
 MeshTopology MeshTopology::from_grid(std::vector<cv::Point2i> grid_uv, cv::Point2i period) {
     MeshTopology t;
     t.grid_uv = std::move(grid_uv);
-    t.period = {period.x >= kMinGridPeriod ? period.x : 0, period.y >= kMinGridPeriod ? period.y : 0};
+    t.period = {period.x >= kMinGridPeriod ? period.x : 0,
+                period.y >= kMinGridPeriod ? period.y : 0};
     // (u, v) -> vertex: a dense table over the grid's bounding box where that is small (a lattice
     // is compact; the tracker rebuilds it whenever corners join), else an ordered map. The last
     // vertex of a repeated (u, v) wins in both. Periodic axes are looked up wrapped.

@@ -2,8 +2,8 @@
 // The take folder: TakeWriter and TakeReader. The one spec is docs/take-format.md; change both
 // together.
 #include "skincap/core/io/take.hpp"
-#include "skincap/core/io/calibration_file.hpp"
 #include "skincap/core/base/mesh.hpp"
+#include "skincap/core/io/calibration_file.hpp"
 
 #include <algorithm>
 #include <cmath>

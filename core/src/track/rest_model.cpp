@@ -290,10 +290,11 @@ Status close_around(RestModel& model, int around_squares) {
                               std::to_string(t0) + " and " + std::to_string(t1) +
                               " rad a square): which one goes around the sleeve is unclear");
     if (hi[axis] - lo[axis] + 1 > around_squares)
-        return make_error(Errc::invalid_argument,
-                          "fabric around_squares " + std::to_string(around_squares) +
-                              ": the rest lattice spans " + std::to_string(hi[axis] - lo[axis] + 1) +
-                              " squares around, more than the sleeve has");
+        return make_error(Errc::invalid_argument, "fabric around_squares " +
+                                                      std::to_string(around_squares) +
+                                                      ": the rest lattice spans " +
+                                                      std::to_string(hi[axis] - lo[axis] + 1) +
+                                                      " squares around, more than the sleeve has");
     cv::Point2i period(0, 0);
     (axis == 0 ? period.x : period.y) = around_squares;
     std::vector<cv::Point2i> uv = T.grid_uv;

@@ -238,9 +238,9 @@ struct Tracker::Impl {
     // so a frame allocates nothing there once the sizes settle.
     struct ExtendProposal {
         cv::Point2i uv;
-        size_t from;    // the border corner it continues from
-        float step_px;  // length of the step continued, in the left view [px]
-        bool curved;    // predicted along the arc through three corners of the line
+        size_t from;          // the border corner it continues from
+        float step_px;        // length of the step continued, in the left view [px]
+        bool curved;          // predicted along the arc through three corners of the line
         int32_t refind = -1;  // the vertex already there (not found this frame), or -1: a new one
     };
     static constexpr int kExtendPasses = 4;  // rows that may join in one frame
@@ -1374,7 +1374,7 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
             // prediction is stale) is looked for as a new corner would be, and found again.
             const int32_t there = T.neighbours[i][size_t(k)];
             if (there >= 0 && (cur.valid[size_t(there)] || (vt.view[0].found[size_t(there)] &&
-                                                             vt.view[1].found[size_t(there)])))
+                                                            vt.view[1].found[size_t(there)])))
                 continue;
             const cv::Point2i uv = there >= 0 ? T.grid_uv[size_t(there)] : T.grid_uv[i] + kStep[k];
             if ((there < 0 && known.count(key(uv))) || !ext_proposed.insert(key(uv)))

@@ -78,8 +78,8 @@ TrackRun track_scenario(Scenario scenario, int frames, uint64_t seed = 3) {
     for (const auto& q : mesh.topology->quads) {
         // A face across the seam: its corners' grid u (or v) differ by more than one square.
         for (int a = 0; a < 4; ++a) {
-            const cv::Point2i d =
-                mesh.topology->grid_uv[q[size_t(a)]] - mesh.topology->grid_uv[q[size_t((a + 1) % 4)]];
+            const cv::Point2i d = mesh.topology->grid_uv[q[size_t(a)]] -
+                                  mesh.topology->grid_uv[q[size_t((a + 1) % 4)]];
             if (std::abs(d.x) > 1 || std::abs(d.y) > 1) {
                 ++run.seam_quads;
                 break;
