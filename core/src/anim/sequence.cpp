@@ -112,6 +112,11 @@ Result<MeshSequence> read_ply_sequence(const fs::path& dir, const ProgressFn& pr
                                                          " vertices, the frame before has " +
                                                          std::to_string(prev.vertex_count()) +
                                                          " (a sequence never loses vertices)");
+            if (cur.period != prev.period)
+                return make_error(Errc::parse_error,
+                                  file.string() + ": grid period " + uv_text(cur.period) +
+                                      ", the frame before has " + uv_text(prev.period) +
+                                      " (a different topology: not one sequence)");
             for (size_t v = 0; v < prev.vertex_count(); ++v)
                 if (cur.grid_uv[v] != prev.grid_uv[v])
                     return make_error(Errc::parse_error,
