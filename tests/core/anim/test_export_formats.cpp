@@ -349,6 +349,20 @@ TEST(Sequence, RefusesGapsChangedTopologyAndUnknownCorners) {
     EXPECT_NE(topo.error().message.find("frame_000003.ply: 4 vertices"), std::string::npos)
         << topo.error().message;
 
+    // The same grid closed on itself (4 around) from frame 1 on: another topology.
+    write_sequence(dir.path() / "period", 2);
+    {
+        auto f1 = read_ply(dir.path() / "period" / "frame_000001.ply");
+        ASSERT_TRUE(f1.ok()) << f1.error().message;
+        f1->topology = std::make_shared<MeshTopology>(
+            MeshTopology::from_grid(f1->topology->grid_uv, {4, 0}));
+        ASSERT_TRUE(write_ply(dir.path() / "period" / "frame_000001.ply", *f1).ok());
+    }
+    auto period = read_ply_sequence(dir.path() / "period");
+    ASSERT_FALSE(period.ok());
+    EXPECT_NE(period.error().message.find("frame_000001.ply: grid period (4,0)"), std::string::npos)
+        << period.error().message;
+
     auto seq = read_ply_sequence(dir.path() / "gap" / "nope");
     EXPECT_FALSE(seq.ok());
     write_sequence(dir.path() / "ok", 2);
