@@ -295,6 +295,18 @@ Status close_around(RestModel& model, int around_squares) {
                                                       ": the rest lattice spans " +
                                                       std::to_string(hi[axis] - lo[axis] + 1) +
                                                       " squares around, more than the sleeve has");
+    // A sleeve of N squares around turns by 2 pi / N a square on average; the front the rest pose
+    // sees may be flatter or rounder than the whole (an arm is not a cylinder), so only a period
+    // far from what the lines say is refused: a wrong fabric.yml would merge different corners.
+    const double turn_rad = axis == 0 ? t0 : t1;
+    const double around_est = 2.0 * 3.14159265358979323846 / turn_rad;
+    if (!(around_squares >= 0.6 * around_est && around_squares <= 1.6 * around_est))
+        return make_error(Errc::invalid_argument,
+                          "fabric around_squares " + std::to_string(around_squares) +
+                              ": does not fit the rest pose, whose grid lines around the sleeve "
+                              "turn by " +
+                              std::to_string(turn_rad) + " rad a square (about " +
+                              std::to_string(int(std::lround(around_est))) + " squares around)");
     cv::Point2i period(0, 0);
     (axis == 0 ? period.x : period.y) = around_squares;
     std::vector<cv::Point2i> uv = T.grid_uv;

@@ -354,8 +354,8 @@ TEST(Sequence, RefusesGapsChangedTopologyAndUnknownCorners) {
     {
         auto f1 = read_ply(dir.path() / "period" / "frame_000001.ply");
         ASSERT_TRUE(f1.ok()) << f1.error().message;
-        f1->topology = std::make_shared<MeshTopology>(
-            MeshTopology::from_grid(f1->topology->grid_uv, {4, 0}));
+        f1->topology =
+            std::make_shared<MeshTopology>(MeshTopology::from_grid(f1->topology->grid_uv, {4, 0}));
         ASSERT_TRUE(write_ply(dir.path() / "period" / "frame_000001.ply", *f1).ok());
     }
     auto period = read_ply_sequence(dir.path() / "period");

@@ -226,6 +226,13 @@ TEST(RestModel, CloseAroundPicksTheAxisThatTurns) {
     ASSERT_FALSE(e);
     EXPECT_NE(e.error().message.find("spans 7"), std::string::npos) << e.error().message;
     EXPECT_FALSE(close_around(wide, 2));
+    // 14 squares around by the lines' turn (20 mm on 45 mm): 30 is another fabric.
+    RestModel other = sleeve(false, 45.0, 7, 6);
+    e = close_around(other, 30);
+    ASSERT_FALSE(e);
+    EXPECT_NE(e.error().message.find("about 14 squares around"), std::string::npos)
+        << e.error().message;
+    EXPECT_TRUE(close_around(other, 16));
 }
 
 }  // namespace
