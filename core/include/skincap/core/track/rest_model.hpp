@@ -67,8 +67,9 @@ Result<RestModel> rest_model_from_images(const cv::Mat& left, const cv::Mat& rig
 // along the sleeve hardly turn). around_squares 0 leaves the model open. Errors
 // (invalid_argument): a period below 3; no grid line of three corners to tell the axes apart;
 // neither axis turning clearly more than the other; a rest lattice wider around than the period;
-// a period far (below 0.6 or above 1.6 times) from 2 pi over the lines' mean turn a square. A period
-// off by a square or two is not caught: the lattice would then merge different corners at the seam.
+// a period far (below 0.6 or above 1.6 times) from 2 pi over the lines' mean turn a square. A
+// period off by a square or two is not caught: the lattice would then merge different corners at
+// the seam.
 Status close_around(RestModel& model, int around_squares);
 
 // Paper 6.1: D_i = mean distance of point i to its present neighbours; mu = mean D_i,
