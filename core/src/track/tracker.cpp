@@ -1543,8 +1543,9 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
         }
         // Against the corners measured this frame only: a lost corner's last position is stale,
         // and may lie where the surface has moved on.
+        // (Nor against the corner found again itself, where its one-view estimate is.)
         for (size_t j = 0; j < vt.pos_last_mm.size() && consistent; ++j) {
-            if (j < cur.state.size() && cur.state[j] > 1)
+            if ((j < cur.state.size() && cur.state[j] > 1) || int64_t(j) == props[p].refind)
                 continue;
             consistent = dist(X, vt.pos_last_mm[j]) >= 0.5 * mu;
         }
