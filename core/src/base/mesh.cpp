@@ -21,7 +21,7 @@ int wrap_axis(int x, int period) {
 
 }  // namespace
 
-cv::Point2i MeshTopology::wrapped(cv::Point2i uv) const {
+cv::Point2i MeshTopology::wrapped(cv::Point2i uv, cv::Point2i period) {
     return {wrap_axis(uv.x, period.x), wrap_axis(uv.y, period.y)};
 }
 

@@ -129,10 +129,8 @@ Result<MeshFrame> parse_ply(const std::string& bytes, const std::string& name) {
                 long long pu = -1, pv = -1;
                 ls >> pu >> pv;
                 // Twice the coordinate bound: a larger period could never wrap a vertex.
-                auto valid = [](long long x) {
-                    return x == 0 || (x >= kMinGridPeriod && x <= 2LL * kMaxGridCoord);
-                };
-                if (ls.fail() || !valid(pu) || !valid(pv))
+                if (ls.fail() || !grid_period_ok(pu, 2LL * kMaxGridCoord) ||
+                    !grid_period_ok(pv, 2LL * kMaxGridCoord))
                     return bad("skincap_period must be two periods, each 0 or 3.." +
                                std::to_string(2 * kMaxGridCoord));
                 period = {int(pu), int(pv)};
@@ -189,8 +187,6 @@ Result<MeshFrame> parse_ply(const std::string& bytes, const std::string& name) {
     f.pos_mm.resize(nvert);
     f.state.resize(nvert);
     // Corners repeat where their coordinates do, wrapped on a periodic axis.
-    MeshTopology wrap;
-    wrap.period = period;
     std::set<std::pair<int32_t, int32_t>> seen;
     for (size_t i = 0; i < nvert; ++i) {
         float xyz[3];
@@ -209,7 +205,7 @@ Result<MeshFrame> parse_ply(const std::string& bytes, const std::string& name) {
         if (std::abs(uv[0]) > kMaxGridCoord || std::abs(uv[1]) > kMaxGridCoord)
             return parse_err(name,
                              "vertex " + std::to_string(i) + ": grid coordinates out of range");
-        const cv::Point2i w = wrap.wrapped({uv[0], uv[1]});
+        const cv::Point2i w = MeshTopology::wrapped({uv[0], uv[1]}, period);
         if (!seen.insert({w.x, w.y}).second)
             return parse_err(name, "vertex " + std::to_string(i) + ": grid coordinates (" +
                                        std::to_string(uv[0]) + "," + std::to_string(uv[1]) +

@@ -85,8 +85,7 @@ Result<RestModel> load_rest_model(const std::filesystem::path& file) {
         if (const cv::FileNode gp = fs["grid_period"]; !gp.empty()) {
             // Twice the coordinate bound: a larger period could never wrap a vertex.
             auto valid = [](const cv::FileNode& x) {
-                return x.isInt() &&
-                       (int(x) == 0 || (int(x) >= kMinGridPeriod && int(x) <= 2 * kMaxGridCoord));
+                return x.isInt() && grid_period_ok(int(x), 2LL * kMaxGridCoord);
             };
             if (!gp.isSeq() || gp.size() != 2 || !valid(gp[0]) || !valid(gp[1]))
                 return make_error(Errc::parse_error,
@@ -95,8 +94,6 @@ Result<RestModel> load_rest_model(const std::filesystem::path& file) {
                                       std::to_string(2 * kMaxGridCoord));
             period = {int(gp[0]), int(gp[1])};
         }
-        MeshTopology wrap;  // corners repeat where their coordinates do, wrapped
-        wrap.period = period;
         if (!(m.square_mm > 0) || !(m.mu_mm > 0) || !(m.sigma_mm >= 0))
             return make_error(Errc::parse_error,
                               name + ": square_mm, mu_mm, sigma_mm out of range");
@@ -106,7 +103,7 @@ Result<RestModel> load_rest_model(const std::filesystem::path& file) {
             grid[size_t(i)] = {uv.at<int>(i, 0), uv.at<int>(i, 1)};
             if (std::abs(grid[size_t(i)].x) > kMaxGridCoord ||
                 std::abs(grid[size_t(i)].y) > kMaxGridCoord ||
-                !seen.emplace(grid_key(wrap.wrapped(grid[size_t(i)])), i).second)
+                !seen.emplace(grid_key(MeshTopology::wrapped(grid[size_t(i)], period)), i).second)
                 return make_error(Errc::parse_error, name + ": grid_uv row " + std::to_string(i) +
                                                          " out of range or repeated");
             m.rest_pos_mm.push_back(

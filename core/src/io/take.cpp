@@ -80,8 +80,7 @@ Result<std::string> format_fabric_yaml(const FabricInfo& fabric, const std::stri
                           file + ": key 'square_mm' must be finite and > 0, got " +
                               std::to_string(fabric.square_mm));
     }
-    if (fabric.around_squares != 0 &&
-        (fabric.around_squares < kMinGridPeriod || fabric.around_squares > 32767)) {
+    if (!grid_period_ok(fabric.around_squares, 32767)) {
         return make_error(Errc::invalid_argument,
                           file + ": key 'around_squares' must be 0 or 3..32767, got " +
                               std::to_string(fabric.around_squares));

@@ -354,9 +354,7 @@ Status decode_fragment(const Header& h, std::span<const uint8_t> payload,
                 return make_error(Errc::parse_error, where + ": period_u/period_v truncated");
             out.period = {get_u16(payload.data() + off), get_u16(payload.data() + off + 2)};
             off += 4;
-            auto valid = [](int p) {
-                return p == 0 || (p >= kMinWirePeriod && p <= kMaxWirePeriod);
-            };
+            auto valid = [](int p) { return core::grid_period_ok(p, kMaxWirePeriod); };
             if (!valid(out.period.x) || !valid(out.period.y) || out.period == cv::Point2i(0, 0))
                 return make_error(Errc::parse_error,
                                   where + ": period (" + std::to_string(out.period.x) + ", " +

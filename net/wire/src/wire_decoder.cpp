@@ -112,11 +112,9 @@ struct Decoder::Impl {
         }
         if (t.n_known == t.total && !t.mesh && !t.bad) {
             // Corners repeat where their coordinates do, wrapped on a periodic axis.
-            core::MeshTopology wrap;
-            wrap.period = t.period;
             std::set<std::pair<int, int>> seen;
             for (const auto& g : t.uv) {
-                const cv::Point2i w = wrap.wrapped(g);
+                const cv::Point2i w = core::MeshTopology::wrapped(g, t.period);
                 if (!seen.emplace(w.x, w.y).second)
                     t.bad = true;
             }

@@ -14,7 +14,7 @@ namespace {
 // topology whose grid coordinates repeat (as corners: wrapped on a periodic axis), leave int16,
 // whose period the wire cannot carry, or whose faces differ from that rule cannot be sent.
 Status check_topology(const core::MeshTopology& t) {
-    auto period_ok = [](int p) { return p == 0 || (p >= kMinWirePeriod && p <= kMaxWirePeriod); };
+    auto period_ok = [](int p) { return core::grid_period_ok(p, kMaxWirePeriod); };
     if (!period_ok(t.period.x) || !period_ok(t.period.y))
         return make_error(Errc::invalid_argument,
                           "frame topology: period (" + std::to_string(t.period.x) + ", " +

@@ -40,9 +40,15 @@ struct MeshTopology {
     // The grid coordinate u (axis 0) or v (axis 1) on the seam's periodic axis brought into
     // [0, period) (unchanged where that axis is open): two corners are the same where their
     // wrapped coordinates are.
-    cv::Point2i wrapped(cv::Point2i uv) const;
+    cv::Point2i wrapped(cv::Point2i uv) const { return wrapped(uv, period); }
+    // The same for a period without a topology (readers checking for repeated corners).
+    static cv::Point2i wrapped(cv::Point2i uv, cv::Point2i period);
 };
 constexpr int kMinGridPeriod = 3;  // a closed grid of fewer squares around has no quads of its own
+// A period a reader accepts: 0 (open) or kMinGridPeriod..max (max: what its coordinates allow).
+constexpr bool grid_period_ok(int64_t p, int64_t max) {
+    return p == 0 || (p >= kMinGridPeriod && p <= max);
+}
 
 struct FrameReport {
     std::array<uint32_t, kVertexStateCount> state_counts{};
