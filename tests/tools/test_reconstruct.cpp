@@ -80,6 +80,28 @@ TEST_F(ReconstructCommand, WritesOnePlyPerFrameAndScores) {
     EXPECT_EQ(score.exit_code, 0) << score.output;
     EXPECT_NE(score.output.find("identity errors: 0 vertex-frames"), std::string::npos)
         << score.output;
+    {
+        // The misses: a CSV with its header and one row per corner-frame the report counts.
+        const ProgramRun m = run_skincap("score --take " + quoted(tmp_ / "take") + " --recon " +
+                                         quoted(out) + " --misses " + quoted(tmp_ / "misses.csv"));
+        EXPECT_EQ(m.exit_code, 0) << m.output;
+        std::ifstream csv(tmp_ / "misses.csv");
+        std::string line;
+        ASSERT_TRUE(std::getline(csv, line));
+        EXPECT_EQ(line, "frame,u,v,angle_deg,state");
+        size_t rows = 0;
+        while (std::getline(csv, line))
+            ++rows;
+        EXPECT_NE(m.output.find("misses: " + std::to_string(rows) + " corner-frames"),
+                  std::string::npos)
+            << m.output;
+        // A misses file that cannot be written is an error that names it.
+        const ProgramRun bad =
+            run_skincap("score --take " + quoted(tmp_ / "take") + " --recon " + quoted(out) +
+                        " --misses " + quoted(tmp_ / "no-such-dir" / "misses.csv"));
+        EXPECT_NE(bad.exit_code, 0);
+        EXPECT_NE(bad.output.find("no-such-dir"), std::string::npos) << bad.output;
+    }
     // A saved rest model resumes without frame 0's detection.
     const ProgramRun resumed =
         run_skincap("reconstruct --take " + quoted(tmp_ / "take") + " --out " +

@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "commands.hpp"
 #include "progress.hpp"
@@ -18,9 +19,24 @@ namespace {
 namespace fs = std::filesystem;
 
 struct Args {
-    std::string take, recon;
+    std::string take, recon, misses;
     double max_rmse_mm = -1, min_coverage = -1;
 };
+
+// One row per corner seen in both views (within 75 degrees) and not reported in a frame.
+void write_misses(const std::string& path, const std::vector<core::ScoreMiss>& misses) {
+    std::FILE* f = std::fopen(path.c_str(), "w");
+    if (f == nullptr)
+        throw std::runtime_error(path + ": cannot write the misses file");
+    std::fprintf(f, "frame,u,v,angle_deg,state\n");
+    for (const core::ScoreMiss& m : misses)
+        std::fprintf(f, "%llu,%d,%d,%.2f,%d\n", (unsigned long long)m.frame, m.u, m.v, m.angle_deg,
+                     int(m.state));
+    if (std::fclose(f) != 0)
+        throw std::runtime_error(path + ": write failed");
+    std::printf("misses: %zu corner-frames seen in both views and not reported, in %s\n",
+                misses.size(), path.c_str());
+}
 
 int run(const Args& a) {
     auto reader = core::TakeReader::open(a.take);
@@ -31,6 +47,7 @@ int run(const Args& a) {
         throw std::runtime_error(a.take + ": the take has no gt/ folder to score against");
     core::ScorerOptions options;
     options.around_squares = take.fabric().around_squares;  // a closed sleeve: v wraps
+    options.keep_misses = !a.misses.empty();
     core::Scorer scorer(options);
     Progress progress("score", take.frame_count());
     size_t i = 0;
@@ -108,6 +125,8 @@ int run(const Args& a) {
                     kEstimateBinNames[b], (unsigned long long)eb.count[0], eb.rmse_mm(1),
                     (unsigned long long)eb.count[1], eb.rmse_mm(2));
     }
+    if (!a.misses.empty())
+        write_misses(a.misses, scorer.misses());
     int rc = 0;
     if (a.max_rmse_mm >= 0 && s.state[0].rmse_mm > a.max_rmse_mm) {
         std::fprintf(stderr, "skincap score: state-0 RMSE %.4f mm above --max-rmse %.4f\n",
@@ -136,6 +155,9 @@ Command register_score(CLI::App& app) {
                     "Exit 3 if the state-0 RMSE exceeds this [mm]");
     sub->add_option("--min-coverage", args->min_coverage,
                     "Exit 3 if coverage is below this fraction");
+    sub->add_option("--misses", args->misses,
+                    "Write a CSV of every corner seen in both views (within 75 degrees) that was "
+                    "not reported: frame,u,v,angle_deg,state");
     return {sub, [args] { return run(*args); }};
 }
 

@@ -101,6 +101,7 @@ Status Scorer::begin(const MeshFrame& f0, const std::vector<GroundTruthCorner>& 
     had_identity_error_.clear();
     episodes_.clear();
     joins_.clear();
+    misses_.clear();
     constexpr double kBounds[ScoreSummary::kAngleBins][2] = {
         {0, 45}, {45, 60}, {60, 70}, {70, kSeenMaxAngleDeg}, {0, 60}};
     for (int b = 0; b < ScoreSummary::kAngleBins; ++b)
@@ -234,6 +235,8 @@ void Scorer::add(const MeshFrame& f, const std::vector<GroundTruthCorner>& gt) {
         const VertexState st =
             it == vertex_of_truth.end() ? VertexState::lost : f.state[it->second];
         const bool reported = st == VertexState::triangulated || st == VertexState::one_view;
+        if (seen && !reported && options_.keep_misses && a <= kSeenMaxAngleDeg)
+            misses_.push_back({frame, g.u, g.v, a, st});
         if (seen) {
             for (int b = 0; b < ScoreSummary::kAngleBins; ++b) {
                 AngleBin& bin = s_.by_angle[size_t(b)];

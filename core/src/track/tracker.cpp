@@ -5,8 +5,10 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
+#include <cstring>
 #include <limits>
 #include <string>
+#include <tuple>
 #include <unordered_map>
 #include <unordered_set>
 
@@ -152,12 +154,15 @@ struct Tracker::Impl {
         // pos_i - pos_j per 4-neighbour j when both were last valid [mm].
         std::vector<std::array<cv::Point3f, 4>> nb_offset_mm;
         std::vector<std::array<uint8_t, 4>> has_nb_offset_mm;
+        // Frames since it was last in state 0 (0: the last frame; saturates; kLongGap unknown).
+        std::vector<uint16_t> unmeasured;
+        static constexpr uint16_t kLongGap = 0xffff;
         std::array<View, 2> view;
 
         void clear() {
             pos_last_mm.clear(), pos_prev_mm.clear(), has_motion.clear(), state_last.clear();
             edge_len_mm.clear(), edge_len_frame.clear();
-            nb_offset_mm.clear(), has_nb_offset_mm.clear();
+            nb_offset_mm.clear(), has_nb_offset_mm.clear(), unmeasured.clear();
             for (View& w : view) {
                 w.polarity.clear(), w.bright_angle.clear(), w.px.clear(), w.px_prev.clear();
                 w.found.clear(), w.found_prev.clear();
@@ -186,6 +191,7 @@ struct Tracker::Impl {
             edge_len_frame.push_back({0, 0});
             nb_offset_mm.push_back({});
             has_nb_offset_mm.push_back({0, 0, 0, 0});
+            unmeasured.push_back(0);
         }
         // Vertex j found again at X (at p in both views) by the lattice's growth, with no motion.
         void refound(size_t j, const cv::Point3d& X, const cv::Point2f p[2],
@@ -193,6 +199,7 @@ struct Tracker::Impl {
             pos_last_mm[j] = pos_prev_mm[j] = X;
             has_motion[j] = 0;
             state_last[j] = 0;
+            unmeasured[j] = 0;
             for (size_t v = 0; v < 2; ++v) {
                 View& w = view[v];
                 w.bright_angle[j] = angle[v];
@@ -243,9 +250,9 @@ struct Tracker::Impl {
         bool curved;          // predicted along the arc through three corners of the line
         int32_t refind = -1;  // the vertex already there (not found this frame), or -1: a new one
     };
-    static constexpr int kExtendPasses = 4;  // rows that may join in one frame
-    std::vector<cv::Point3d> ext_pred_mm;    // per proposal: the continued line [mm]
-    std::vector<float> ext_side;             // per search: the square size its window allows [px]
+    static constexpr int kExtendPasses = 4;    // rows that may join in one frame
+    static constexpr int kBriefGapFrames = 4;  // validate(): an isolated corner estimated this long
+    std::vector<cv::Point3d> ext_pred_mm;      // per proposal: the continued line [mm]
     std::vector<ExtendProposal> ext_props;
     UvKeySet ext_proposed;                              // uv keys proposed this frame
     std::array<std::vector<cv::Point2f>, 2> ext_where;  // per view, per proposal: predicted [px]
@@ -254,6 +261,39 @@ struct Tracker::Impl {
     std::vector<cv::Point2f> ext_right_where;           // and their right view predictions [px]
     std::vector<XCornerFix> ext_right_fix;              // per ext_left_ok: right view search
     std::vector<cv::Point2d> ext_one;                   // one point to normalize
+    // The extension's searches this frame, per view, sorted by key: a pass after one where a
+    // corner joined proposes mostly what the last pass searched and found nothing at, and a
+    // search is a pure function of the image, the point, the window and the ring.
+    struct SearchKey {  // the point's bits (a NaN prediction must order too)
+        uint32_t x, y;
+        uint8_t radius, small;
+        static SearchKey of(cv::Point2f at, uint8_t radius, uint8_t small) {
+            SearchKey k{0, 0, radius, small};
+            std::memcpy(&k.x, &at.x, sizeof k.x);
+            std::memcpy(&k.y, &at.y, sizeof k.y);
+            return k;
+        }
+        bool operator<(const SearchKey& o) const {
+            return std::tie(x, y, radius, small) < std::tie(o.x, o.y, o.radius, o.small);
+        }
+        bool operator==(const SearchKey& o) const {
+            return x == o.x && y == o.y && radius == o.radius && small == o.small;
+        }
+    };
+    struct SearchMemo {
+        SearchKey key;
+        XCornerFix fix;
+        bool operator<(const SearchMemo& o) const { return key < o.key; }
+    };
+    std::array<std::vector<SearchMemo>, 2> ext_memo;
+    std::vector<size_t> ext_miss;
+    std::vector<cv::Point2f> ext_miss_where;
+    std::vector<uint8_t> ext_miss_radius, ext_miss_small;
+    std::vector<XCornerFix> ext_miss_fix;
+    // refine_each and small_ring_fallback for the extension's searches in view v (windows and
+    // rings in each_radius, each_small), answered from ext_memo where searched this frame.
+    bool ext_search(int v, const cv::Mat& img, const std::vector<cv::Point2f>& where,
+                    std::vector<XCornerFix>& out);
 
     // Which side of the lattice faces the cameras: the sign of (+u step) x (+v step) . (camera -
     // corner) at rest (0 until the first frame). A corner whose predicted surface faces away from
@@ -274,7 +314,11 @@ struct Tracker::Impl {
     std::vector<cv::Point2f> each_where;
     std::vector<XCornerFix> each_fix;
 
-    std::array<cv::Mat, 2> prev_img;  // for the optical-flow fallback, half resolution
+    // For the optical-flow fallback: the last frame's images, and at half resolution (made when
+    // the fallback runs: it rarely does, and halving both images every frame cost 5 % of a frame).
+    std::array<cv::Mat, 2> prev_img;
+    std::array<cv::Mat, 2> prev_half;
+    std::array<bool, 2> prev_half_made{};
     cv::Mat cur_half;
 
     // Scratch, kept between frames (no allocation once sizes settle).
@@ -283,6 +327,7 @@ struct Tracker::Impl {
     std::vector<size_t> retry_idx, lk_idx;
     std::vector<uint8_t> queued;
     std::vector<uint8_t> anchored;  // validate: state 0 last frame, found near its prediction
+    std::vector<uint8_t> far_only;  // validate: every edge passed, only far from its estimate
     std::vector<XCornerFix> retry_fix;
     std::vector<uchar> lk_status;
     std::vector<float> lk_err, vx, vy;
@@ -629,11 +674,16 @@ void Tracker::Impl::retry_view(int v, const cv::Mat& img) {
                 }
             }
             if (!lk_in.empty()) {
-                // At half resolution, as the previous image is kept (21x21 there spans 42 px).
-                cv::resize(img, cur_half, prev_img[size_t(v)].size(), 0, 0, cv::INTER_AREA);
+                // At half resolution (21x21 there spans 42 px).
+                if (!prev_half_made[size_t(v)]) {
+                    cv::resize(prev_img[size_t(v)], prev_half[size_t(v)], cv::Size(), 0.5, 0.5,
+                               cv::INTER_AREA);
+                    prev_half_made[size_t(v)] = true;
+                }
+                cv::resize(img, cur_half, prev_half[size_t(v)].size(), 0, 0, cv::INTER_AREA);
                 for (auto& p : lk_in)
                     p *= 0.5f;
-                cv::calcOpticalFlowPyrLK(prev_img[size_t(v)], cur_half, lk_in, lk_out, lk_status,
+                cv::calcOpticalFlowPyrLK(prev_half[size_t(v)], cur_half, lk_in, lk_out, lk_status,
                                          lk_err, cv::Size(21, 21), 2);
                 for (size_t q = 0; q < lk_idx.size(); ++q) {
                     if (!lk_status[q])
@@ -923,6 +973,7 @@ void Tracker::Impl::validate() {
     cur.valid.assign(n, 0);
     // Anchored: tracked in state 0 last frame and found again near its own prediction.
     anchored.assign(n, 0);
+    far_only.assign(n, 0);
     for (size_t i = 0; i < n; ++i)
         anchored[i] = cur.triangulated[i] && vt.state_last[i] == 0 && vt.has_motion[i] &&
                       dist(cur.pos_tri_mm[i], cur.pos_pred_mm[i]) < 0.5 * mu;
@@ -967,6 +1018,14 @@ void Tracker::Impl::validate() {
         // A corner found again after it was estimated or lost continues the lattice's lines: the
         // fabric is smooth, so its edge to a neighbour turns little from the neighbour's next
         // edge on the same line (a tracker on the occluder's outline does not).
+        int lines = 0;  // lines checked through it (a pair of opposite edges counts as one)
+        if (edges > 0) {
+            for (int k = 0; k < 2; ++k) {
+                const int32_t a = T.neighbours[i][size_t(k)], b = T.neighbours[i][size_t(k + 2)];
+                lines +=
+                    a >= 0 && b >= 0 && cur.triangulated[size_t(a)] && cur.triangulated[size_t(b)];
+            }
+        }
         if (vt.state_last[i] != 0 && edges > 0) {
             for (int k = 0; k < 4; ++k) {
                 const int32_t j = T.neighbours[i][size_t(k)];
@@ -975,6 +1034,7 @@ void Tracker::Impl::validate() {
                 const int32_t jj = T.neighbours[size_t(j)][size_t(k)];
                 if (jj < 0 || !cur.triangulated[size_t(jj)])
                     continue;
+                ++lines;
                 const cv::Point3d a = cur.pos_tri_mm[size_t(j)] - cur.pos_tri_mm[i];
                 const cv::Point3d b = cur.pos_tri_mm[size_t(jj)] - cur.pos_tri_mm[size_t(j)];
                 const double na = cv::norm(a), nb = cv::norm(b);
@@ -992,8 +1052,30 @@ void Tracker::Impl::validate() {
             anchors += j >= 0 && anchored[size_t(j)];
         }
         const bool pinned = fails == 0 && anchors >= 3;
+        // A corner with no neighbour to check it by that was estimated for a frame or two (its
+        // squares or the neighbours' cut by an occluder's edge) and is found again close to the
+        // estimate, which moved with the lattice for only that long: a corner of the same kind one
+        // square off lies a whole square away.
+        // (Or measured last frame, just found again there: no motion yet.)
+        const bool brief =
+            vt.state_last[i] <= 2 && vt.unmeasured[i] <= kBriefGapFrames && jump < 0.3 * mu;
         cur.valid[i] = edges > 0 ? (2 * fails < edges && (!followed || jump < 0.5 * mu || pinned))
-                                 : (vt.has_motion[i] && jump < prm.max_edge_change_mm);
+                                 : ((vt.has_motion[i] && jump < prm.max_edge_change_mm) || brief);
+        // (Two perpendicular edges alone pass a corner one diagonal off: a line through it too.)
+        far_only[i] = !cur.valid[i] && fails == 0 && edges >= 2 && lines > 0;
+    }
+    // A row found again together after an estimate that drifted by half a square (hidden for
+    // long in one view): far from its estimate, but every edge and line passes, two edges at
+    // least and a line, and one of them to a corner valid on its own (a row off by a square would
+    // break that edge).
+    for (size_t i = 0; i < n; ++i) {
+        if (!far_only[i])
+            continue;
+        for (int k = 0; k < 4 && !cur.valid[i]; ++k) {
+            const int32_t j = T.neighbours[i][size_t(k)];
+            if (j >= 0 && cur.valid[size_t(j)] && !far_only[size_t(j)])
+                cur.valid[i] = 1;
+        }
     }
 }
 
@@ -1056,6 +1138,8 @@ void Tracker::Impl::update_state() {
             vt.has_motion[i] = 0;
         }
         vt.state_last[i] = cur.state[i];
+        uint16_t& gap = vt.unmeasured[i];
+        gap = cur.state[i] == 0 ? 0 : gap == VertexTrack::kLongGap ? gap : uint16_t(gap + 1);
     }
     for (size_t i = 0; i < n; ++i) {
         if (!cur.valid[i])
@@ -1087,8 +1171,10 @@ void Tracker::Impl::update_state() {
 // the X-corner search window, so half resolution does (a quarter of the bytes to keep every
 // frame; buffers reused: no allocation).
 void Tracker::Impl::keep_images(const cv::Mat* img[2]) {
-    for (int v = 0; v < 2; ++v)
-        cv::resize(*img[v], prev_img[size_t(v)], cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+    for (int v = 0; v < 2; ++v) {
+        img[v]->copyTo(prev_img[size_t(v)]);  // the caller's buffer may be reused
+        prev_half_made[size_t(v)] = false;
+    }
 }
 
 // The frame's mesh: n vertices were tracked; those beyond joined this frame (just validated).
@@ -1326,6 +1412,8 @@ void Tracker::Impl::estimate_occluded(const MeshTopology& T, size_t n) {
 // border corners themselves: the passes repeat until nothing joins, so several rows that came into
 // view at once (the first frame, after an occlusion) join in the same frame.
 void Tracker::Impl::extend(const cv::Mat* img[2]) {
+    ext_memo[0].clear();
+    ext_memo[1].clear();
     for (int pass = 0; pass < kExtendPasses; ++pass) {
         if (extend_pass(img) == 0)
             break;
@@ -1353,6 +1441,47 @@ cv::Point3d continue_arc(const cv::Point3d& x1, const cv::Point3d& x2, const cv:
 }
 
 }  // namespace
+
+bool Tracker::Impl::ext_search(int v, const cv::Mat& img, const std::vector<cv::Point2f>& where,
+                               std::vector<XCornerFix>& out) {
+    auto& memo = ext_memo[size_t(v)];
+    const size_t m = where.size();
+    out.resize(m);
+    ext_miss.clear();
+    ext_miss_where.clear();
+    ext_miss_radius.clear();
+    ext_miss_small.clear();
+    for (size_t q = 0; q < m; ++q) {
+        const SearchKey k = SearchKey::of(where[q], each_radius[q], each_small[q]);
+        const auto it = std::lower_bound(memo.begin(), memo.end(), SearchMemo{k, {}});
+        if (it != memo.end() && it->key == k) {
+            out[q] = it->fix;
+            continue;
+        }
+        ext_miss.push_back(q);
+        ext_miss_where.push_back(where[q]);
+        ext_miss_radius.push_back(each_radius[q]);
+        ext_miss_small.push_back(each_small[q]);
+    }
+    if (ext_miss.empty())
+        return true;
+    if (!refine_each(img, ext_miss_where, ext_miss_radius, ext_miss_small, ext_miss_fix))
+        return false;
+    // The fallback's window allows about the square the first window did.
+    if (!small_ring_fallback(
+            img, ext_miss_where, prm.max_search_radius_px, ext_miss_fix,
+            [&](size_t q) { return ext_miss_small[q] ? 0.f : float(2 * ext_miss_radius[q]); }))
+        return false;
+    const size_t before = memo.size();
+    for (size_t e = 0; e < ext_miss.size(); ++e) {
+        out[ext_miss[e]] = ext_miss_fix[e];
+        memo.push_back({SearchKey::of(ext_miss_where[e], ext_miss_radius[e], ext_miss_small[e]),
+                        ext_miss_fix[e]});
+    }
+    std::sort(memo.begin() + std::ptrdiff_t(before), memo.end());
+    std::inplace_merge(memo.begin(), memo.begin() + std::ptrdiff_t(before), memo.end());
+    return true;
+}
 
 size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
     const MeshTopology& T = *topo;
@@ -1443,13 +1572,7 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
     };
     windows(0, nullptr);
     auto& left_fx = ext_left_fix;
-    if (!refine_each(*img[0], where[0], each_radius, each_small, left_fx))
-        return 0;
-    ext_side.resize(props.size());
-    for (size_t p = 0; p < props.size(); ++p)
-        ext_side[p] = each_small[p] ? 0.f : float(2 * each_radius[p]);  // ~the window's square
-    if (!small_ring_fallback(*img[0], where[0], prm.max_search_radius_px, left_fx,
-                             [&](size_t p) { return ext_side[p]; }))
+    if (!ext_search(0, *img[0], where[0], left_fx))
         return 0;
     auto& left_ok = ext_left_ok;
     auto& right_where = ext_right_where;
@@ -1475,13 +1598,7 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
         return 0;
     auto& right_fx = ext_right_fix;
     windows(1, &left_ok);
-    if (!refine_each(*img[1], right_where, each_radius, each_small, right_fx))
-        return 0;
-    ext_side.resize(left_ok.size());
-    for (size_t q = 0; q < left_ok.size(); ++q)
-        ext_side[q] = each_small[q] ? 0.f : float(2 * each_radius[q]);
-    if (!small_ring_fallback(*img[1], right_where, prm.max_search_radius_px, right_fx,
-                             [&](size_t q) { return ext_side[q]; }))
+    if (!ext_search(1, *img[1], right_where, right_fx))
         return 0;
     // Copied only when a corner joins (the lattice grows: a new topology is made anyway).
     std::vector<cv::Point2i> grid;
@@ -1647,6 +1764,8 @@ Status Tracker::restore(const TrackerSnapshot& s) {
         m.known.insert(m.key(s.grid_uv[i]));
         m.index_of[m.key(s.grid_uv[i])] = i;
         m.vt.state_last[i] = s.state[i];
+        m.vt.unmeasured[i] =
+            s.state[i] == 0 ? 0 : Impl::VertexTrack::kLongGap;  // since when: unknown
         for (size_t v = 0; v < 2; ++v)
             m.vt.view[v].found[i] = s.found[v][i] ? 1 : 0;
     }

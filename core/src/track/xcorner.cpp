@@ -4,6 +4,7 @@
 #include "skincap/core/track/xcorner.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstddef>
 #include <cstdlib>
@@ -529,6 +530,18 @@ void make_pair_table(int radius, int stride, PairTable& t) {
     }
 }
 
+// The pair tables of every refine radius, built once (the table is a pure function of the
+// radius; building it per call cost 1 % of a tracked frame, one call per window size and view).
+const PairTable& pair_table(int radius) {
+    static const std::array<PairTable, kMaxRefineRadius + 1> tables = [] {
+        std::array<PairTable, kMaxRefineRadius + 1> t{};
+        for (int r = 2; r <= kMaxRefineRadius; ++r)
+            make_pair_table(r, r <= 4 ? SmallLayout::kPW : LargeLayout::kPW, t[size_t(r)]);
+        return t;
+    }();
+    return tables[size_t(radius)];
+}
+
 // Exact sums over the pairs: D = J(u) - J(v), G = grad J(u) - grad J(v) (both ~2 grad J).
 struct SymSums {
     int64_t gxx = 0, gxy = 0, gyy = 0, gxd = 0, gyd = 0;
@@ -701,10 +714,6 @@ XCornerReject refine_symmetric(const cv::Mat& img, int x, int y, const PairTable
         qy = ry;
     }
     return XCornerReject::none;
-}
-
-int pair_stride(const XCornerParams& p) {
-    return p.refine_radius_px <= 4 ? SmallLayout::kPW : LargeLayout::kPW;
 }
 
 // Checks and refines the candidate at integer (x, y), which must be refine_margin() inside.
@@ -945,8 +954,7 @@ Status detect_xcorners(const cv::Mat& gray8, const XCornerParams& p, std::vector
         static_cast<int32_t>(static_cast<int64_t>(max_r) * p.relative_threshold_permille / 1000);
     const int32_t final_thr = std::max(p.min_response, rel);
 
-    PairTable pairs;
-    make_pair_table(p.refine_radius_px, pair_stride(p), pairs);
+    const PairTable& pairs = pair_table(p.refine_radius_px);
     ws.refined.clear();
     for (const XCornerPeak& pk : ws.peaks) {
         if (pk.response < final_thr)
@@ -1052,8 +1060,7 @@ Status refine_xcorners(const cv::Mat& gray8, const std::vector<cv::Point2f>& pre
     const int h = gray8.rows;
     const int margin = refine_margin(p);
     const Ring ring = make_ring(p.ring_radius_px, static_cast<ptrdiff_t>(gray8.step[0]));
-    PairTable pairs;
-    make_pair_table(p.refine_radius_px, pair_stride(p), pairs);
+    const PairTable& pairs = pair_table(p.refine_radius_px);
     int16_t lanes[kLanes];
     const int lane_end = w - p.ring_radius_px - 1;
     for (size_t i = 0; i < predicted_px.size(); ++i) {

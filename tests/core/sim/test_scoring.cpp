@@ -79,6 +79,32 @@ TEST(ScorerAngles, BinsByTheLargerViewAndCountsCornersTheModelDoesNotKnow) {
     EXPECT_EQ(b[3].state0_scored, 0u);
 }
 
+TEST(ScorerAngles, KeepsTheMissesWhenAsked) {
+    // The same frames: misses are u = 3 interpolated in frame 0; u = 1 lost and u = 2 unknown in
+    // frame 1. Not u = 4 (beyond 75) nor u = 5 (hidden).
+    const auto gt = row_truth({10, 50, 65, 72, 80, 30}, {true, true, true, true, false, false});
+    ScorerOptions opt;
+    opt.keep_misses = true;
+    Scorer sc(opt);
+    ASSERT_TRUE(sc.begin(model_frame({0, 1, 2, 3, 5}, {S0, S0, S1, S2, S0}), gt).ok());
+    sc.add(model_frame({0, 1, 3, 5}, {S0, S3, S1, S0}), gt);
+    const auto& m = sc.misses();
+    ASSERT_EQ(m.size(), 3u);
+    EXPECT_EQ(m[0].frame, 0u);
+    EXPECT_EQ(m[0].u, 3);
+    EXPECT_EQ(m[0].state, S2);
+    EXPECT_DOUBLE_EQ(m[0].angle_deg, 72.0);
+    EXPECT_EQ(m[1].frame, 1u);
+    EXPECT_EQ(m[1].u, 1);
+    EXPECT_EQ(m[1].state, S3);
+    EXPECT_EQ(m[2].u, 2);
+    EXPECT_EQ(m[2].state, S3);  // no vertex stands for it
+    // Not kept unless asked.
+    Scorer plain;
+    ASSERT_TRUE(plain.begin(model_frame({0, 1, 2, 3, 5}, {S0, S0, S1, S2, S0}), gt).ok());
+    EXPECT_TRUE(plain.misses().empty());
+}
+
 TEST(ScorerAngles, EstimatesBinnedByTheAngleOfTheirCornerSeenOrNot) {
     // Corners at 10, 65 and 80 degrees and one whose angle is unknown (a version-1 take); the
     // last two are not seen. Every vertex is 0.2 mm off.

@@ -190,7 +190,9 @@ TEST(Tracker, ClosedSleeveMeetsItselfAcrossTheSeam) {
     // drifts in so deep a hole); next to the columns found again it must not be thrown across the
     // arm by last positions of another time (one-view 16 mm and fills 96 mm RMSE before those
     // edges and offsets were left out).
-    EXPECT_LE(r.score.state[1].rmse_mm, 3.0);
+    // 1.80 mm one-view RMSE here before rows found again together were validated by their edges
+    // and lines (validate()'s second pass), 1.27 mm after.
+    EXPECT_LE(r.score.state[1].rmse_mm, 1.6);
     EXPECT_LE(r.score.state[2].rmse_mm, 12.0);
     expect_whole_surface(r.score, "seam");
 }
@@ -207,6 +209,20 @@ TEST(Tracker, StretchedFabricJoinsAndStays) {
     stretched.share_60 = 0.99, stretched.worst_60 = 0.89, stretched.share_60_70 = 0.65;
     expect_whole_surface(r.score, "stress seed 21", stretched);
     EXPECT_LE(r.score.join_delay_max, 6u);
+}
+
+// Seed 4's occluder cuts across the sleeve's last column: (15, 0) stays in view in both cameras
+// while its neighbours are hidden in one or turned away, so no edge can check it, and it was
+// estimated for a frame or two; found again close to its estimate, it is reported at once. Before
+// (an isolated corner needed two measured frames of its own): 96.15 % in the worst frame at
+// <= 60 deg (frame 69), with that corner interpolated for 4 frames while in plain view.
+TEST(Tracker, IsolatedCornerFoundAgainAfterAShortGapIsReported) {
+    const TrackRun r = track_scenario(Scenario::stress, 75, 4);
+    SurfaceBounds occluded;
+    // 60-70 and 70-75 deg miss the targets on this seed (measured on 120 frames: 85.8 and
+    // 41.8 %); this test holds the worst frame.
+    occluded.share_60_70 = 0.80, occluded.share_70_75 = 0.35;
+    expect_whole_surface(r.score, "stress seed 4", occluded);
 }
 
 // The frame after the rest pose has no velocity yet: seed 13's arm moves about 4 px then, beyond

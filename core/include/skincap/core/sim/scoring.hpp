@@ -109,6 +109,17 @@ struct ScorerOptions {
     // Squares around a closed sleeve (FabricInfo::around_squares): the truth's v wraps with this
     // period, its range [-N/2, N/2) (SuitScene::ground_truth). 0: an open suit, no wrap.
     int around_squares = 0;
+    // Keep every corner seen in both views within kSeenMaxAngleDeg that the model did not report
+    // (Scorer::misses): where a tracker leaves the visible suit unreported, to look at.
+    bool keep_misses = false;
+};
+
+// A corner seen in both views that the model did not report in that frame.
+struct ScoreMiss {
+    uint64_t frame = 0;
+    int u = 0, v = 0;                       // the truth's grid coordinates
+    double angle_deg = 0;                   // the larger of the two views'
+    VertexState state = VertexState::lost;  // the model's (lost: no vertex stands for it)
 };
 
 class Scorer {
@@ -122,6 +133,8 @@ class Scorer {
     ScoreSummary summary() const;
     // The ground-truth grid coordinates a model vertex stands for (after begin()).
     cv::Point2i to_truth(cv::Point2i uv) const;
+    // With ScorerOptions::keep_misses, in frame order (frame 0 included).
+    const std::vector<ScoreMiss>& misses() const { return misses_; }
 
   private:
     cv::Point2i wrap(cv::Point2i tuv) const;  // v into the truth's range on a closed sleeve
@@ -147,6 +160,7 @@ class Scorer {
         uint64_t since = 0;
     };
     std::unordered_map<int64_t, Join> joins_;  // by truth (u,v)
+    std::vector<ScoreMiss> misses_;
 };
 
 }  // namespace skincap::core
