@@ -154,7 +154,8 @@ struct Tracker::Impl {
         // pos_i - pos_j per 4-neighbour j when both were last valid [mm].
         std::vector<std::array<cv::Point3f, 4>> nb_offset_mm;
         std::vector<std::array<uint8_t, 4>> has_nb_offset_mm;
-        // Frames since it was last in state 0 (0: the last frame; saturates; kLongGap unknown).
+        // Frames since it was last measured: state 0, or 1 (on its ray in one view) (0: the last
+        // frame; saturates; kLongGap unknown).
         std::vector<uint16_t> unmeasured;
         static constexpr uint16_t kLongGap = 0xffff;
         std::array<View, 2> view;
@@ -1052,10 +1053,10 @@ void Tracker::Impl::validate() {
             anchors += j >= 0 && anchored[size_t(j)];
         }
         const bool pinned = fails == 0 && anchors >= 3;
-        // A corner with no neighbour to check it by that was estimated for a frame or two (its
-        // squares or the neighbours' cut by an occluder's edge) and is found again close to the
-        // estimate, which moved with the lattice for only that long: a corner of the same kind one
-        // square off lies a whole square away.
+        // A corner with no neighbour to check it by that was interpolated for a frame or two, or
+        // estimated on its ray in one view (its squares or the neighbours' cut by an occluder's
+        // edge), and is found again close to the estimate, which drifted for only that long: a
+        // corner of the same kind one square off lies a whole square away.
         // (Or measured last frame, just found again there: no motion yet.)
         const bool brief =
             vt.state_last[i] <= 2 && vt.unmeasured[i] <= kBriefGapFrames && jump < 0.3 * mu;
@@ -1139,7 +1140,7 @@ void Tracker::Impl::update_state() {
         }
         vt.state_last[i] = cur.state[i];
         uint16_t& gap = vt.unmeasured[i];
-        gap = cur.state[i] == 0 ? 0 : gap == VertexTrack::kLongGap ? gap : uint16_t(gap + 1);
+        gap = cur.state[i] <= 1 ? 0 : gap == VertexTrack::kLongGap ? gap : uint16_t(gap + 1);
     }
     for (size_t i = 0; i < n; ++i) {
         if (!cur.valid[i])
@@ -1765,7 +1766,7 @@ Status Tracker::restore(const TrackerSnapshot& s) {
         m.index_of[m.key(s.grid_uv[i])] = i;
         m.vt.state_last[i] = s.state[i];
         m.vt.unmeasured[i] =
-            s.state[i] == 0 ? 0 : Impl::VertexTrack::kLongGap;  // since when: unknown
+            s.state[i] <= 1 ? 0 : Impl::VertexTrack::kLongGap;  // since when: unknown
         for (size_t v = 0; v < 2; ++v)
             m.vt.view[v].found[i] = s.found[v][i] ? 1 : 0;
     }
