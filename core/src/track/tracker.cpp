@@ -1169,8 +1169,9 @@ void Tracker::Impl::update_state() {
 }
 
 // The optical-flow fallback needs the previous images. It only has to bring a corner within
-// the X-corner search window, so half resolution does (a quarter of the bytes to keep every
-// frame; buffers reused: no allocation).
+// the X-corner search window, so it runs at half resolution; the halves are made when it runs
+// (retry_view), and a copy costs less than halving both images every frame (buffers reused: no
+// allocation).
 void Tracker::Impl::keep_images(const cv::Mat* img[2]) {
     for (int v = 0; v < 2; ++v) {
         img[v]->copyTo(prev_img[size_t(v)]);  // the caller's buffer may be reused
