@@ -1474,14 +1474,14 @@ bool Tracker::Impl::ext_search(int v, const cv::Mat& img, const std::vector<cv::
             img, ext_miss_where, prm.max_search_radius_px, ext_miss_fix,
             [&](size_t q) { return ext_miss_small[q] ? 0.f : float(2 * ext_miss_radius[q]); }))
         return false;
-    const size_t before = memo.size();
     for (size_t e = 0; e < ext_miss.size(); ++e) {
         out[ext_miss[e]] = ext_miss_fix[e];
         memo.push_back({SearchKey::of(ext_miss_where[e], ext_miss_radius[e], ext_miss_small[e]),
                         ext_miss_fix[e]});
     }
-    std::sort(memo.begin() + std::ptrdiff_t(before), memo.end());
-    std::inplace_merge(memo.begin(), memo.begin() + std::ptrdiff_t(before), memo.end());
+    // A whole sort, not a merge: std::inplace_merge takes a temporary buffer (an allocation per
+    // frame); the memo holds a few hundred searches.
+    std::sort(memo.begin(), memo.end());
     return true;
 }
 
