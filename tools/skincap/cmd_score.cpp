@@ -9,6 +9,7 @@
 
 #include "commands.hpp"
 #include "progress.hpp"
+#include "skincap/core/io/file.hpp"
 #include "skincap/core/io/ply.hpp"
 #include "skincap/core/io/take.hpp"
 #include "skincap/core/sim/scoring.hpp"
@@ -23,17 +24,18 @@ struct Args {
     double max_rmse_mm = -1, min_coverage = -1;
 };
 
-// One row per corner seen in both views (within 75 degrees) and not reported in a frame.
+// One row per corner seen in both views (within 75 degrees) and not reported in a frame; written
+// whole or not at all (core::write_file_atomically).
 void write_misses(const std::string& path, const std::vector<core::ScoreMiss>& misses) {
-    std::FILE* f = std::fopen(path.c_str(), "w");
-    if (f == nullptr)
-        throw std::runtime_error(path + ": cannot write the misses file");
-    std::fprintf(f, "frame,u,v,angle_deg,state\n");
-    for (const core::ScoreMiss& m : misses)
-        std::fprintf(f, "%llu,%d,%d,%.2f,%d\n", (unsigned long long)m.frame, m.u, m.v, m.angle_deg,
-                     int(m.state));
-    if (std::fclose(f) != 0)
-        throw std::runtime_error(path + ": write failed");
+    std::string csv = "frame,u,v,angle_deg,state\n";
+    char row[96];
+    for (const core::ScoreMiss& m : misses) {
+        std::snprintf(row, sizeof row, "%llu,%d,%d,%.2f,%d\n", (unsigned long long)m.frame, m.u,
+                      m.v, m.angle_deg, int(m.state));
+        csv += row;
+    }
+    if (auto st = core::write_file_atomically(path, csv); !st)
+        throw std::runtime_error(path + ": cannot write the misses file: " + st.error().message);
     std::printf("misses: %zu corner-frames seen in both views and not reported, in %s\n",
                 misses.size(), path.c_str());
 }
