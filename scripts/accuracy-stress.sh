@@ -76,6 +76,8 @@ for seed in range(1, seeds + 1):
     for b, _ in BANDS:
         m = re.search(rf"^angle {re.escape(b)}: visible (\d+) reported {F} worst {F} rmse_mm {F}", t, re.M)
         r[b] = (pct(num(m.group(2))), pct(num(m.group(3))), num(m.group(4))) if m else (None, None, None)
+        m = re.search(rf"^angle {re.escape(b)}: .* whole_x {F} reported_of_whole_x {F}", t, re.M)
+        r[b + " x"] = (pct(num(m.group(1))), pct(num(m.group(2)))) if m else (None, None)
     m = re.search(rf"^join delay: corners (\d+) mean {F} max (\d+) never (\d+)", t, re.M)
     r["join"] = num(m.group(2)) if m else None
     m = re.search(r"^identity errors: (\d+)", t, re.M)
@@ -90,8 +92,11 @@ def f(v, fmt):
 cols = ["seed", "square [mm]", "k1 L / R", "res", "blur [px]", "noise", "dist [m]",
         "≤60° mean", "≤60° worst", "45–60° mean", "60–70° mean", "70–75° mean",
         "join delay mean [frames]", "identity errors", "state-0 RMSE ≤60° [mm]",
-        "60–70° [mm]", "70–75° [mm]", "state-0 RMSE all [mm]"]
+        "60–70° [mm]", "70–75° [mm]", "state-0 RMSE all [mm]",
+        "60–70° whole X / reported of those", "70–75° whole X / reported of those"]
 print(f"stress scenario, seeds 1..{seeds}, {frames} frames each; shares in % of the visible corners")
+print("(whole X: the share of them whose four squares reach 8 px from the corner in both images, "
+      "what a ring detector can see, and the share of those reported)")
 print()
 print("| " + " | ".join(cols) + " |")
 print("|" + "---|" * len(cols))
@@ -103,7 +108,9 @@ for r in rows:
              f(r["<=60"][0], ".2f"), f(r["<=60"][1], ".2f"), f(r["45-60"][0], ".2f"),
              f(r["60-70"][0], ".2f"), f(r["70-75"][0], ".2f"),
              f(r["join"], ".2f"), f(r["ident"], "d"), f(r["<=60"][2], ".4f"),
-             f(r["60-70"][2], ".4f"), f(r["70-75"][2], ".4f"), f(r["rmse"], ".4f")]
+             f(r["60-70"][2], ".4f"), f(r["70-75"][2], ".4f"), f(r["rmse"], ".4f"),
+             f"{f(r['60-70 x'][0], '.1f')} / {f(r['60-70 x'][1], '.1f')}",
+             f"{f(r['70-75 x'][0], '.1f')} / {f(r['70-75 x'][1], '.1f')}"]
     print("| " + " | ".join(cells) + " |")
 
 def agg(vals, worst, fmt, worst_fmt=None):
@@ -118,7 +125,8 @@ summary = ["worst / mean", "", "", "", "", "", "",
            agg([r["60-70"][0] for r in rows], min, ".2f"), agg([r["70-75"][0] for r in rows], min, ".2f"),
            agg([r["join"] for r in rows], max, ".2f"), agg([r["ident"] for r in rows], max, ".1f", "d"),
            agg([r["<=60"][2] for r in rows], max, ".4f"), agg([r["60-70"][2] for r in rows], max, ".4f"),
-           agg([r["70-75"][2] for r in rows], max, ".4f"), agg([r["rmse"] for r in rows], max, ".4f")]
+           agg([r["70-75"][2] for r in rows], max, ".4f"), agg([r["rmse"] for r in rows], max, ".4f"),
+           agg([r["60-70 x"][0] for r in rows], min, ".1f"), agg([r["70-75 x"][0] for r in rows], min, ".1f")]
 print("| " + " | ".join(summary) + " |")
 print()
 

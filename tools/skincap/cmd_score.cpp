@@ -111,9 +111,11 @@ int run(const Args& a) {
         const core::AngleBin& bin = s.by_angle[size_t(b)];
         std::printf(
             "angle %s: visible %llu reported %.4f worst %.4f rmse_mm %.4f state0 %.4f "
-            "worst_frame %llu\n",
+            "worst_frame %llu whole_x %.4f reported_of_whole_x %.4f\n",
             kBinNames[b], (unsigned long long)bin.visible, bin.mean_share(), bin.worst,
-            bin.rmse_mm(), bin.state0_share(), (unsigned long long)bin.worst_frame);
+            bin.rmse_mm(), bin.state0_share(), (unsigned long long)bin.worst_frame,
+            bin.visible ? double(bin.whole_x) / double(bin.visible) : 1.0,
+            bin.whole_x ? double(bin.whole_x_reported) / double(bin.whole_x) : 1.0);
     }
     std::printf("join delay: corners %llu mean %.3f max %llu never %llu\n",
                 (unsigned long long)s.join_corners, s.join_delay_mean(),

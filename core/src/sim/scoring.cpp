@@ -245,6 +245,8 @@ void Scorer::add(const MeshFrame& f, const std::vector<GroundTruthCorner>& gt) {
                 ++vis[size_t(b)], ++bin.visible;
                 rep[size_t(b)] += reported;
                 bin.reported += reported;
+                if (g.vis_left && g.vis_right)
+                    ++bin.whole_x, bin.whole_x_reported += reported;
                 if (st == VertexState::triangulated) {
                     ++bin.state0;
                     ++bin.state0_scored;

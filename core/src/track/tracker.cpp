@@ -308,6 +308,10 @@ struct Tracker::Impl {
     // Grazing angles: the small ring's parameters, and per view and vertex the shortest edge to a
     // lattice neighbour when both were last found [px] (NaN: none known).
     XCornerParams small_xc;
+    // The same two with TrackerParams::extension_min_response, for the extension's searches.
+    XCornerParams faint_xc, faint_small_xc;
+    // refine_each's per-search flags: which of the four parameter sets.
+    static constexpr uint8_t kSmallRing = 1, kFaint = 2;
     std::array<std::vector<float>, 2> short_px;
     // Scratch of refine_each.
     std::vector<uint8_t> each_radius, each_small;
@@ -429,18 +433,21 @@ struct Tracker::Impl {
             return radius;
         return std::clamp(int(0.45f * short_side_px), 2, radius);
     }
-    // Refines each prediction with its own search window and ring (small: radius 3), one
-    // refine_xcorners call per distinct pair; out[i] answers where[i].
+    // Refines each prediction with its own search window and parameters (flags: kSmallRing, the
+    // ring of radius 3; kFaint, the extension's response threshold), one refine_xcorners call per
+    // distinct pair; out[i] answers where[i].
     Status refine_each(const cv::Mat& img, const std::vector<cv::Point2f>& where,
                        const std::vector<uint8_t>& radius, const std::vector<uint8_t>& small,
                        std::vector<XCornerFix>& out);
 
     // Where the ring of radius 5 found nothing, the small one, in a window within half a square:
     // the X of a square that turns away is no longer point-symmetric as far out as 7 px before
-    // its squares are narrow (a sleeve curves away under the outer ring).
+    // its squares are narrow (a sleeve curves away under the outer ring). faint: kFaint for the
+    // extension's searches.
     template <class ShortSide>
     Status small_ring_fallback(const cv::Mat& img, const std::vector<cv::Point2f>& where,
-                               int radius, std::vector<XCornerFix>& fix, ShortSide short_side) {
+                               int radius, std::vector<XCornerFix>& fix, ShortSide short_side,
+                               uint8_t faint = 0) {
         fb_idx.clear();
         fb_where.clear();
         fb_radius.clear();
@@ -457,7 +464,7 @@ struct Tracker::Impl {
         }
         if (fb_idx.empty())
             return {};
-        fb_small.assign(fb_idx.size(), 1);
+        fb_small.assign(fb_idx.size(), uint8_t(kSmallRing | faint));
         if (auto s = refine_each(img, fb_where, fb_radius, fb_small, fb_fix); !s)
             return s;
         for (size_t q = 0; q < fb_idx.size(); ++q) {
@@ -494,11 +501,11 @@ Status Tracker::Impl::refine_each(const cv::Mat& img, const std::vector<cv::Poin
     bool uniform = true;
     for (size_t i = 1; i < n && uniform; ++i)
         uniform = radius[i] == radius[0] && small[i] == small[0];
+    const XCornerParams* params[4] = {&prm.xcorner, &small_xc, &faint_xc, &faint_small_xc};
     if (n == 0 || uniform)
-        return refine_xcorners(img, where, n ? radius[0] : 0, out,
-                               n && small[0] ? small_xc : prm.xcorner);
+        return refine_xcorners(img, where, n ? radius[0] : 0, out, *params[n ? small[0] & 3 : 0]);
     out.resize(n);
-    for (int sm = 0; sm < 2; ++sm) {
+    for (int sm = 0; sm < 4; ++sm) {
         for (int r = 0; r <= prm.max_search_radius_px; ++r) {
             each_idx.clear();
             each_where.clear();
@@ -508,9 +515,7 @@ Status Tracker::Impl::refine_each(const cv::Mat& img, const std::vector<cv::Poin
             }
             if (each_idx.empty())
                 continue;
-            if (auto st =
-                    refine_xcorners(img, each_where, r, each_fix, sm ? small_xc : prm.xcorner);
-                !st)
+            if (auto st = refine_xcorners(img, each_where, r, each_fix, *params[sm]); !st)
                 return st;
             for (size_t q = 0; q < each_idx.size(); ++q)
                 out[each_idx[q]] = each_fix[q];
@@ -734,6 +739,9 @@ Result<std::unique_ptr<Tracker>> Tracker::create(const RestModel& rest,
         return make_error(Errc::invalid_argument, "tracker: search radius range is empty");
     if (!(prm.validity_c > 0))
         return make_error(Errc::invalid_argument, "tracker: validity_c must be positive");
+    if (prm.extension_min_response < 0)
+        return make_error(Errc::invalid_argument,
+                          "tracker: extension_min_response must not be negative");
     auto m = std::make_unique<Impl>();
     m->calib = calib;
     m->prm = prm;
@@ -746,6 +754,9 @@ Result<std::unique_ptr<Tracker>> Tracker::create(const RestModel& rest,
     m->E = cv::Matx33d(0, -t[2], t[1], t[2], 0, -t[0], -t[1], t[0], 0) * calib.R;
     m->f_right = 0.5 * (calib.M2(0, 0) + calib.M2(1, 1));
     m->small_xc = xcorner_params_for_ring_radius(3, prm.xcorner);
+    m->faint_xc = prm.xcorner;
+    m->faint_xc.min_response = std::min(prm.xcorner.min_response, prm.extension_min_response);
+    m->faint_small_xc = xcorner_params_for_ring_radius(3, m->faint_xc);
     for (int v = 0; v < 2; ++v) {
         const cv::Matx33d R = calib.rotation(v);
         const cv::Vec3d c = -(R.t() * calib.translation_mm(v));
@@ -992,8 +1003,12 @@ void Tracker::Impl::validate() {
             const float last = frames - vt.edge_len_frame[a][e] <= 2 ? vt.edge_len_mm[a][e] : 0.f;
             ++edges;
             const double d = dist(cur.pos_tri_mm[i], cur.pos_tri_mm[size_t(j)]);
+            // A failed edge from an anchored corner to one that is not counts against the latter
+            // only: the anchored one was measured last frame and is found again within half a
+            // square of where its own motion put it (a slip to another corner lands a square
+            // off), and a corner that just joined on stretched fabric must not take it down.
             if (!edge_ok(d, last) && (last > 0.f || !stretched_edge_ok(d, parallel_len(i, k))))
-                ++fails;
+                fails += !(anchored[i] && !anchored[size_t(j)]);
         }
         // A corner none of whose neighbours could be checked keeps to its own motion.
         // And with a motion history, the corner must be near its prediction: a tracker that jumped
@@ -1472,7 +1487,10 @@ bool Tracker::Impl::ext_search(int v, const cv::Mat& img, const std::vector<cv::
     // The fallback's window allows about the square the first window did.
     if (!small_ring_fallback(
             img, ext_miss_where, prm.max_search_radius_px, ext_miss_fix,
-            [&](size_t q) { return ext_miss_small[q] ? 0.f : float(2 * ext_miss_radius[q]); }))
+            [&](size_t q) {
+                return ext_miss_small[q] & kSmallRing ? 0.f : float(2 * ext_miss_radius[q]);
+            },
+            kFaint))
         return false;
     for (size_t e = 0; e < ext_miss.size(); ++e) {
         out[ext_miss[e]] = ext_miss_fix[e];
@@ -1554,7 +1572,7 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
     // Each proposal's window: a third of the step it predicts in that view (the continued line is
     // good to a tenth of a square; a wider window lets the corner it continues from, brighter
     // where the surface turns away, take the search); the small ring where the squares there are
-    // narrow.
+    // narrow; the extension's response threshold (TrackerParams::extension_min_response).
     auto windows = [&](int v, const std::vector<size_t>* subset) {
         const size_t m = subset ? subset->size() : props.size();
         each_radius.resize(m);
@@ -1567,7 +1585,7 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
             const float across = shortest_edge_px(v, from);
             if (across < side)
                 side = across;
-            each_small[q] = small_squares(side);
+            each_small[q] = uint8_t((small_squares(side) ? kSmallRing : 0) | kFaint);
             each_radius[q] =
                 uint8_t(std::clamp(int(std::ceil(0.34f * step)), 2, prm.max_search_radius_px));
         }

@@ -79,6 +79,22 @@ TEST(ScorerAngles, BinsByTheLargerViewAndCountsCornersTheModelDoesNotKnow) {
     EXPECT_EQ(b[3].state0_scored, 0u);
 }
 
+// Whole X: of the corners seen, those whose four squares a ring detector can see in both views.
+TEST(ScorerAngles, CountsTheCornersWithAWholeXInBothViews) {
+    auto gt = row_truth({65, 66, 67, 72}, {true, true, true, true});
+    gt[1].vis_right = false;  // its squares beyond it shrink under 8 px in the right view
+    gt[3].vis_left = false;
+    Scorer sc;
+    ASSERT_TRUE(sc.begin(model_frame({0, 1, 2, 3}, {S0, S0, S2, S0}), gt).ok());
+    const auto& b = sc.summary().by_angle;
+    EXPECT_EQ(b[2].visible, 3u);
+    EXPECT_EQ(b[2].whole_x, 2u);           // u = 0 and 2
+    EXPECT_EQ(b[2].whole_x_reported, 1u);  // u = 2 is interpolated
+    EXPECT_EQ(b[3].visible, 1u);
+    EXPECT_EQ(b[3].whole_x, 0u);
+    EXPECT_EQ(b[3].whole_x_reported, 0u);
+}
+
 TEST(ScorerAngles, KeepsTheMissesWhenAsked) {
     // The same frames: misses are u = 3 interpolated in frame 0; u = 1 lost and u = 2 unknown in
     // frame 1. Not u = 4 (beyond 75) nor u = 5 (hidden).

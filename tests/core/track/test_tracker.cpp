@@ -33,7 +33,8 @@ struct TrackRun {
     size_t seam_quads = 0;     // its faces across the seam
 };
 
-TrackRun track_scenario(Scenario scenario, int frames, uint64_t seed = 3) {
+TrackRun track_scenario(Scenario scenario, int frames, uint64_t seed = 3,
+                        const TrackerParams& prm = {}) {
     SceneConfig cfg;
     cfg.scenario = scenario;
     cfg.seed = seed;
@@ -53,7 +54,7 @@ TrackRun track_scenario(Scenario scenario, int frames, uint64_t seed = 3) {
     run.rest_vertices = rest->topology->vertex_count();
     run.mu = rest->mu_mm;
     run.sigma = rest->sigma_mm;
-    auto tracker = Tracker::create(*rest, scene->calibration(), {});
+    auto tracker = Tracker::create(*rest, scene->calibration(), prm);
     EXPECT_TRUE(tracker.ok());
     Scorer scorer(ScorerOptions{around});
     MeshFrame mesh;
@@ -202,7 +203,11 @@ TEST(Tracker, ClosedSleeveMeetsItselfAcrossTheSeam) {
 // could stretch: 97.6 % at <= 60 deg, joins waiting up to 16 frames (its take through the CLI);
 // 98.6 % and 16 frames here. Two corners of the row turning into view at the elbow join 4 and 5
 // frames late, near 55 deg, so <= 60 deg, its worst frame and 60-70 deg miss the targets
-// (measured 99.21 %, 89.7 % and 66.4 %).
+// (measured 99.21 %, 89.7 % and 66.4 %; with the extension's lower threshold 99.47 %, 89.7 %
+// and 75.2 %). Those corners now join earlier (at 66-67 deg through the CLI), where the fabric
+// is most stretched: an edge from them fails, and it must not count against the corner beside
+// them that is tracked where its own motion puts it (validate()'s anchored rule; without it the
+// worst frame here is 86.2 %).
 TEST(Tracker, StretchedFabricJoinsAndStays) {
     const TrackRun r = track_scenario(Scenario::stress, 60, 21);
     SurfaceBounds stretched;
@@ -223,6 +228,31 @@ TEST(Tracker, IsolatedCornerFoundAgainAfterAShortGapIsReported) {
     // 41.8 %); this test holds the worst frame.
     occluded.share_60_70 = 0.80, occluded.share_70_75 = 0.35;
     expect_whole_surface(r.score, "stress seed 4", occluded);
+}
+
+// Seed 22 turns the sleeve's top row away from the cameras and from the lamp at once: at 67-70
+// deg its squares beyond the corners are dark grey on black while those before them are lit, and
+// the ring response of those X's is under the detector's 600. Searched with the extension's
+// lower threshold (TrackerParams::extension_min_response, 300), the row joins; with 600 it never
+// did (through the CLI, 120 frames: 70.2 % at 60-70 deg before, 83.2 % now).
+TEST(Tracker, RowTurningFromTheLightJoins) {
+    const TrackRun r = track_scenario(Scenario::stress, 30, 22);
+    TrackerParams strict;
+    strict.extension_min_response = strict.xcorner.min_response;
+    const TrackRun before = track_scenario(Scenario::stress, 30, 22, strict);
+    const auto& b = r.score.by_angle;
+    const auto& b0 = before.score.by_angle;
+    std::printf(
+        "stress seed 22, 30 frames: 60-70 deg %.4f (with 600: %.4f), 70-75 deg %.4f "
+        "(%.4f); state-0 RMSE 60-70 %.4f (%.4f), 70-75 %.4f (%.4f) mm\n",
+        b[2].mean_share(), b0[2].mean_share(), b[3].mean_share(), b0[3].mean_share(),
+        b[2].rmse_mm(), b0[2].rmse_mm(), b[3].rmse_mm(), b0[3].rmse_mm());
+    EXPECT_GE(b[2].mean_share(), 0.65);
+    EXPECT_GE(b[3].mean_share(), 0.60);
+    EXPECT_LE(b[2].rmse_mm(), 0.3);
+    EXPECT_LE(b[3].rmse_mm(), 0.3);
+    EXPECT_EQ(b[4].worst, 1.0);
+    EXPECT_EQ(r.score.identity_errors, 0u);
 }
 
 // The frame after the rest pose has no velocity yet: seed 13's arm moves about 4 px then, beyond

@@ -44,6 +44,10 @@ struct AngleBin {
     uint64_t worst_frame = 0;
     uint64_t state0_scored = 0;  // state-0 vertices of corners in the band, with their error
     double state0_sum2_mm2 = 0;
+    // Of visible, the corner-frames whose four squares reach 8 px from the corner in both images
+    // (GroundTruthCorner::vis_*: an X a ring detector can see; at a grazing angle the squares
+    // beyond the corner shrink under that), and of those, the ones reported.
+    uint64_t whole_x = 0, whole_x_reported = 0;
     static constexpr uint64_t kWorstMinCorners = 1;
     double mean_share() const { return frames ? share_sum / double(frames) : 1; }
     double state0_share() const { return visible ? double(state0) / double(visible) : 1; }

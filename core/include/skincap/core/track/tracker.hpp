@@ -62,6 +62,17 @@ struct TrackerParams {
     // xcorner_params_for_ring_radius) and a search window within half a square, so that the next
     // corner along the foreshortened direction, of the other kind, cannot be taken instead [px].
     float small_ring_below_px = 13.0f;
+    // The extension's X-corner searches (a corner joining the lattice, or found again next to
+    // it) take peaks down to this response instead of xcorner.min_response (5 x ChESS R). A row
+    // that turns away from the cameras turns away from the light too: its squares beyond the
+    // corner go dark while those before it stay lit, and the opposite samples of the ring no
+    // longer match, which takes the response below 600 although the X is plain (stress seed 22:
+    // the row at 67-70 deg, never joined). A corner found so joins only as the extension's tests
+    // allow (its kind, within 0.4 of a step of the continued line in the left view, the right
+    // view's fix of the other kind, epipolar, the edge band, the 3D line's continuation, every
+    // lattice neighbour's edge). Tracking keeps xcorner's threshold: a lower one there made
+    // one-view estimates worse where a sleeve closes on itself.
+    int32_t extension_min_response = 300;
     // Occlusions (paper 6.3, 6.4): corners that fail the criterion are estimated from one view
     // (state 1) or interpolated (state 2) instead of being reported lost.
     bool estimate_occluded = true;
