@@ -114,8 +114,7 @@ int run(const Args& a) {
             "worst_frame %llu whole_x %.4f reported_of_whole_x %.4f\n",
             kBinNames[b], (unsigned long long)bin.visible, bin.mean_share(), bin.worst,
             bin.rmse_mm(), bin.state0_share(), (unsigned long long)bin.worst_frame,
-            bin.visible ? double(bin.whole_x) / double(bin.visible) : 1.0,
-            bin.whole_x ? double(bin.whole_x_reported) / double(bin.whole_x) : 1.0);
+            bin.whole_x_share(), bin.whole_x_reported_share());
     }
     std::printf("join delay: corners %llu mean %.3f max %llu never %llu\n",
                 (unsigned long long)s.join_corners, s.join_delay_mean(),

@@ -93,6 +93,10 @@ TEST(ScorerAngles, CountsTheCornersWithAWholeXInBothViews) {
     EXPECT_EQ(b[3].visible, 1u);
     EXPECT_EQ(b[3].whole_x, 0u);
     EXPECT_EQ(b[3].whole_x_reported, 0u);
+    EXPECT_DOUBLE_EQ(b[2].whole_x_share(), 2.0 / 3.0);
+    EXPECT_DOUBLE_EQ(b[2].whole_x_reported_share(), 0.5);
+    EXPECT_DOUBLE_EQ(b[3].whole_x_share(), 0.0);
+    EXPECT_DOUBLE_EQ(b[3].whole_x_reported_share(), 1.0);  // none to report
 }
 
 TEST(ScorerAngles, KeepsTheMissesWhenAsked) {

@@ -51,6 +51,10 @@ struct AngleBin {
     static constexpr uint64_t kWorstMinCorners = 1;
     double mean_share() const { return frames ? share_sum / double(frames) : 1; }
     double state0_share() const { return visible ? double(state0) / double(visible) : 1; }
+    double whole_x_share() const { return visible ? double(whole_x) / double(visible) : 1; }
+    double whole_x_reported_share() const {
+        return whole_x ? double(whole_x_reported) / double(whole_x) : 1;
+    }
     double rmse_mm() const {
         return state0_scored ? std::sqrt(state0_sum2_mm2 / double(state0_scored)) : 0;
     }
