@@ -70,8 +70,9 @@ struct TrackerParams {
     // the row at 67-70 deg, never joined). A corner found so joins only as the extension's tests
     // allow (its kind, within 0.4 of a step of the continued line in the left view, the right
     // view's fix of the other kind, epipolar, the edge band, the 3D line's continuation, every
-    // lattice neighbour's edge). Tracking keeps xcorner's threshold: a lower one there made
-    // one-view estimates worse where a sleeve closes on itself.
+    // lattice neighbour's edge). The small ring takes 3/4 of it, as it does of xcorner's
+    // (xcorner_params_for_ring_radius). Tracking keeps xcorner's threshold: a lower one there
+    // made one-view estimates worse where a sleeve closes on itself.
     int32_t extension_min_response = 300;
     // Occlusions (paper 6.3, 6.4): corners that fail the criterion are estimated from one view
     // (state 1) or interpolated (state 2) instead of being reported lost.
