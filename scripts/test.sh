@@ -28,6 +28,8 @@ if command -v ccache >/dev/null; then
   mkdir -p build; ccache --zero-stats >/dev/null
 fi
 
+# Below this much free disk, each tree is pruned once its tests have run (below).
+SKINCAP_TEST_MIN_FREE_GIB=${SKINCAP_TEST_MIN_FREE_GIB:-10}
 passed=0 failed=0 status=0
 for p in "${presets[@]}"; do
   stamp "configure $p"; mkdir -p build
@@ -49,6 +51,14 @@ for p in "${presets[@]}"; do
     passed=$((passed + total - nfail)); failed=$((failed + nfail))
   else
     status=1
+  fi
+  # A tree's build is most of the disk this command uses (about 1.5 GiB each, 2.7 GiB under ASan):
+  # on a nearly full disk, a tree whose tests have run is removed but for its ctest log, so the
+  # next one can link (a CI run once failed in the aarch64 link, "No space left on device").
+  free_kib=$(df -Pk build | awk 'NR == 2 { print $4 }')
+  if [ "${free_kib:-0}" -lt $((SKINCAP_TEST_MIN_FREE_GIB * 1024 * 1024)) ]; then
+    stamp "prune build/$p: $((free_kib / 1024 / 1024)) GiB free, under ${SKINCAP_TEST_MIN_FREE_GIB} GiB"
+    find "build/$p" -mindepth 1 -maxdepth 1 ! -name ctest.log -exec rm -rf {} +
   fi
 done
 stamp "done"
