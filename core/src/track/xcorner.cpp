@@ -1046,6 +1046,73 @@ WindowPeak window_peak(const cv::Mat& gray8, const Ring& ring, int lane_end, int
 // prediction is within a pixel of it.
 constexpr int kNearRadius_px = 2;
 
+// One prediction's search in img over the window [x0, x1] x [y0, y1] (inside img's margin), pr
+// and the window in img's coordinates.
+void refine_one(const cv::Mat& img, const Ring& ring, const PairTable& pairs,
+                const XCornerParams& p, cv::Point2f pr, int search_radius_px, int x0, int x1,
+                int y0, int y1, int16_t* lanes, XCornerFix& fix) {
+    const int lane_end = img.cols - p.ring_radius_px - 1;
+    const int px = static_cast<int>(std::floor(pr.x + 0.5f));
+    const int py = static_cast<int>(std::floor(pr.y + 0.5f));
+    // First the strongest response within kNearRadius_px of the prediction: where it is a
+    // local maximum (not on that small window's edge) and verifies, it is the corner (a
+    // prediction that good is the rule from the second tracked frame on; the small window
+    // is 5 rows of one lane block, the whole one 7 to 17 rows). Otherwise the strongest in the
+    // whole window, as before: on the tracker's takes the two pick the same corner.
+    WindowPeak near{};
+    bool near_tried = false;
+    XCornerReject near_reason = XCornerReject::none;
+    if (search_radius_px > kNearRadius_px) {
+        const int nx0 = std::max(px - kNearRadius_px, x0);
+        const int nx1 = std::min(px + kNearRadius_px, x1);
+        const int ny0 = std::max(py - kNearRadius_px, y0);
+        const int ny1 = std::min(py + kNearRadius_px, y1);
+        if (nx0 <= nx1 && ny0 <= ny1) {
+            near = window_peak(img, ring, lane_end, nx0, nx1, ny0, ny1, lanes);
+            if (near.x > nx0 && near.x < nx1 && near.y > ny0 && near.y < ny1 &&
+                near.response >= p.min_response) {
+                near_tried = true;
+                XCorner xc;
+                near_reason =
+                    verify_and_refine(img, near.x, near.y, near.response, ring, pairs, p, xc);
+                if (near_reason == XCornerReject::none) {
+                    fix.reason = XCornerReject::none;
+                    fix.found = true;
+                    fix.corner = xc;
+                    return;
+                }
+            }
+        }
+    }
+    const WindowPeak peak = window_peak(img, ring, lane_end, x0, x1, y0, y1, lanes);
+    fix.corner.x_q8 = peak.x * kXCornerPosScale;
+    fix.corner.y_q8 = peak.y * kXCornerPosScale;
+    fix.corner.position_px = cv::Point2f(static_cast<float>(peak.x), static_cast<float>(peak.y));
+    fix.corner.response = peak.response;
+    if (peak.response < p.min_response) {
+        fix.reason = XCornerReject::low_response;
+        return;
+    }
+    if (near_tried && near.x == peak.x && near.y == peak.y) {
+        fix.reason = near_reason;  // the same peak, checked already
+        return;
+    }
+    XCorner xc;
+    fix.reason = verify_and_refine(img, peak.x, peak.y, peak.response, ring, pairs, p, xc);
+    if (fix.reason == XCornerReject::none) {
+        fix.found = true;
+        fix.corner = xc;
+    }
+}
+
+// Near the image border (within refine_margin) the search runs on a copy of its neighbourhood
+// whose outside is the image mirrored (BORDER_REFLECT_101): the response ring and the symmetry
+// window still lie on real pixels (the window is kept ring_radius_px + 1 inside the image, and the
+// corner must end up ring_radius_px inside), only the verification's outer ring and the smoothing
+// reach the mirror. A corner 6-12 px from the border (the arm leaving the frame) is then still
+// tracked; mirrored, its squares continue as they would.
+constexpr int kMaxBorderPatch = 2 * 32 + 1 + 2 * 20;  // window + 2 margins (ring 10: 18)
+
 Status refine_xcorners(const cv::Mat& gray8, const std::vector<cv::Point2f>& predicted_px,
                        int search_radius_px, std::vector<XCornerFix>& out, const XCornerParams& p) {
     out.clear();
@@ -1059,10 +1126,12 @@ Status refine_xcorners(const cv::Mat& gray8, const std::vector<cv::Point2f>& pre
     const int w = gray8.cols;
     const int h = gray8.rows;
     const int margin = refine_margin(p);
+    const int inner = p.ring_radius_px + 1;  // the response ring's pixels inside the image
     const Ring ring = make_ring(p.ring_radius_px, static_cast<ptrdiff_t>(gray8.step[0]));
     const PairTable& pairs = pair_table(p.refine_radius_px);
     int16_t lanes[kLanes];
-    const int lane_end = w - p.ring_radius_px - 1;
+    // One buffer per thread, made once: a border patch allocates nothing per frame.
+    thread_local cv::Mat patch_buf;
     for (size_t i = 0; i < predicted_px.size(); ++i) {
         XCornerFix& fix = out[i];
         fix = XCornerFix{};
@@ -1077,57 +1146,41 @@ Status refine_xcorners(const cv::Mat& gray8, const std::vector<cv::Point2f>& pre
         const int x1 = std::min(px + search_radius_px, w - margin - 1);
         const int y0 = std::max(py - search_radius_px, margin);
         const int y1 = std::min(py + search_radius_px, h - margin - 1);
-        if (x0 > x1 || y0 > y1)
+        const bool clipped = x0 != px - search_radius_px || x1 != px + search_radius_px ||
+                             y0 != py - search_radius_px || y1 != py + search_radius_px;
+        if (!clipped) {
+            refine_one(gray8, ring, pairs, p, pr, search_radius_px, x0, x1, y0, y1, lanes, fix);
+            continue;
+        }
+        // The window as far as the ring stays inside the image.
+        const int bx0 = std::max(px - search_radius_px, inner);
+        const int bx1 = std::min(px + search_radius_px, w - inner - 1);
+        const int by0 = std::max(py - search_radius_px, inner);
+        const int by1 = std::min(py + search_radius_px, h - inner - 1);
+        if (bx0 > bx1 || by0 > by1)
+            continue;                                    // outside_image
+        const int ox = bx0 - margin, oy = by0 - margin;  // patch origin in the image
+        const int pw = bx1 - bx0 + 1 + 2 * margin, ph = by1 - by0 + 1 + 2 * margin;
+        if (pw > kMaxBorderPatch || ph > kMaxBorderPatch || w <= margin || h <= margin)
             continue;  // outside_image
-        // First the strongest response within kNearRadius_px of the prediction: where it is a
-        // local maximum (not on that small window's edge) and verifies, it is the corner (a
-        // prediction that good is the rule from the second tracked frame on; the small window
-        // is 5 rows of one lane block, the whole one 7 to 17 rows). Otherwise the strongest in the
-        // whole window, as before: on the tracker's takes the two pick the same corner.
-        WindowPeak near{};
-        bool near_tried = false;
-        XCornerReject near_reason = XCornerReject::none;
-        if (search_radius_px > kNearRadius_px) {
-            const int nx0 = std::max(px - kNearRadius_px, x0);
-            const int nx1 = std::min(px + kNearRadius_px, x1);
-            const int ny0 = std::max(py - kNearRadius_px, y0);
-            const int ny1 = std::min(py + kNearRadius_px, y1);
-            if (nx0 <= nx1 && ny0 <= ny1) {
-                near = window_peak(gray8, ring, lane_end, nx0, nx1, ny0, ny1, lanes);
-                if (near.x > nx0 && near.x < nx1 && near.y > ny0 && near.y < ny1 &&
-                    near.response >= p.min_response) {
-                    near_tried = true;
-                    XCorner xc;
-                    near_reason =
-                        verify_and_refine(gray8, near.x, near.y, near.response, ring, pairs, p, xc);
-                    if (near_reason == XCornerReject::none) {
-                        fix.reason = XCornerReject::none;
-                        fix.found = true;
-                        fix.corner = xc;
-                        continue;
-                    }
-                }
-            }
-        }
-        const WindowPeak peak = window_peak(gray8, ring, lane_end, x0, x1, y0, y1, lanes);
-        fix.corner.x_q8 = peak.x * kXCornerPosScale;
-        fix.corner.y_q8 = peak.y * kXCornerPosScale;
-        fix.corner.position_px =
-            cv::Point2f(static_cast<float>(peak.x), static_cast<float>(peak.y));
-        fix.corner.response = peak.response;
-        if (peak.response < p.min_response) {
-            fix.reason = XCornerReject::low_response;
-            continue;
-        }
-        if (near_tried && near.x == peak.x && near.y == peak.y) {
-            fix.reason = near_reason;  // the same peak, checked already
-            continue;
-        }
-        XCorner xc;
-        fix.reason = verify_and_refine(gray8, peak.x, peak.y, peak.response, ring, pairs, p, xc);
-        if (fix.reason == XCornerReject::none) {
-            fix.found = true;
-            fix.corner = xc;
+        const int sx0 = std::max(ox, 0), sy0 = std::max(oy, 0);
+        const int sx1 = std::min(ox + pw, w), sy1 = std::min(oy + ph, h);
+        if (patch_buf.empty())
+            patch_buf.create(kMaxBorderPatch, kMaxBorderPatch, CV_8UC1);
+        cv::Mat patch = patch_buf(cv::Rect(0, 0, pw, ph));
+        cv::copyMakeBorder(gray8(cv::Rect(sx0, sy0, sx1 - sx0, sy1 - sy0)), patch, sy0 - oy,
+                           oy + ph - sy1, sx0 - ox, ox + pw - sx1, cv::BORDER_REFLECT_101);
+        const Ring patch_ring = make_ring(p.ring_radius_px, static_cast<ptrdiff_t>(patch.step[0]));
+        refine_one(patch, patch_ring, pairs, p, pr - cv::Point2f(float(ox), float(oy)),
+                   search_radius_px, bx0 - ox, bx1 - ox, by0 - oy, by1 - oy, lanes, fix);
+        fix.corner.x_q8 += ox * kXCornerPosScale;
+        fix.corner.y_q8 += oy * kXCornerPosScale;
+        fix.corner.position_px += cv::Point2f(float(ox), float(oy));
+        const cv::Point2f c = fix.corner.position_px;
+        if (fix.found && (c.x < p.ring_radius_px || c.y < p.ring_radius_px ||
+                          c.x > w - 1 - p.ring_radius_px || c.y > h - 1 - p.ring_radius_px)) {
+            fix.found = false;  // it drifted onto its mirror image
+            fix.reason = XCornerReject::outside_image;
         }
     }
     return {};

@@ -183,6 +183,70 @@ TEST(XCorner, RefineConvergesFromPerturbedPredictions) {
 }
 
 // ---------------------------------------------------------------------------------------------
+// Corners 6-12 px from the image border (inside the refinement's margin: the arm leaving the
+// frame) are still found, as precisely as inside (the neighbourhood mirrored beyond the border);
+// closer than the ring radius, never. Both ring radii, each border.
+TEST(XCorner, RefineFindsCornersAtTheImageBorder) {
+    const cv::Size size(320, 240);
+    Board b;
+    b.nx = 16;
+    b.ny = 12;
+    b.H = board_homography(size, b.nx, b.ny, 26.3, 7, 12);  // overfills the image
+    const cv::Mat img = finish(render_board(size, b, 8), 0.8, 2, 11);
+    for (int ring : {5, 3}) {
+        const XCornerParams p = xcorner_params_for_ring_radius(ring);
+        std::vector<cv::Point2f> near, far, inside;
+        std::vector<cv::Point2d> near_truth, inside_truth;
+        for (int j = 1; j < b.ny; ++j) {
+            for (int i = 1; i < b.nx; ++i) {
+                const cv::Point2d q = apply(b.H, i, j);
+                const double d = std::min({q.x, q.y, size.width - 1 - q.x, size.height - 1 - q.y});
+                const cv::Point2f pred(static_cast<float>(q.x + 0.8),
+                                       static_cast<float>(q.y - 0.6));
+                if (d >= 6 && d < 12)
+                    near.push_back(pred), near_truth.push_back(q);
+                else if (d >= -10 && d < ring - 0.5)
+                    far.push_back(pred);
+                else if (d >= 20)
+                    inside.push_back(pred), inside_truth.push_back(q);
+            }
+        }
+        ASSERT_GE(near.size(), 8u);
+        ASSERT_GE(far.size(), 8u);
+        std::vector<XCornerFix> fx;
+        double worst_inside = 0;
+        ASSERT_TRUE(refine_xcorners(img, inside, 3, fx, p).ok());
+        for (size_t k = 0; k < inside.size(); ++k) {
+            ASSERT_TRUE(fx[k].found) << "ring " << ring << " " << inside_truth[k];
+            const cv::Point2f c = fx[k].corner.position_px;
+            worst_inside = std::max(worst_inside,
+                                    std::hypot(c.x - inside_truth[k].x, c.y - inside_truth[k].y));
+        }
+        ASSERT_TRUE(refine_xcorners(img, near, 3, fx, p).ok());
+        double sum = 0, mx = 0;
+        for (size_t k = 0; k < near.size(); ++k) {
+            ASSERT_TRUE(fx[k].found) << "ring " << ring << " corner " << near_truth[k] << " "
+                                     << xcorner_reject_name(fx[k].reason);
+            const XCorner& c = fx[k].corner;
+            EXPECT_EQ(c.position_px.x * 256.0f, static_cast<float>(c.x_q8));  // image coordinates
+            const double e =
+                std::hypot(c.position_px.x - near_truth[k].x, c.position_px.y - near_truth[k].y);
+            sum += e;
+            mx = std::max(mx, e);
+        }
+        std::printf(
+            "ring %d: %zu corners 6-12 px from the border, error mean %.4f max %.4f px "
+            "(inside: max %.4f px)\n",
+            ring, near.size(), sum / near.size(), mx, worst_inside);
+        EXPECT_LT(sum / near.size(), 0.1);
+        EXPECT_LT(mx, std::max(0.3, 1.5 * worst_inside));
+        ASSERT_TRUE(refine_xcorners(img, far, 3, fx, p).ok());
+        for (size_t k = 0; k < far.size(); ++k)
+            EXPECT_FALSE(fx[k].found) << "ring " << ring << " prediction " << far[k];
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
 // The sparse response (every other row in full, the rows between only near strong blocks) finds
 // exactly what the dense one does.
 TEST(XCorner, SparseResponseMatchesDense) {
@@ -350,6 +414,8 @@ TEST(XCorner, GoldenDigestBitIdentical) {
 // The same kind of integer-only input, foreshortened 9 x 24 px squares rotated 30 deg (the small
 // scale's regime, no clutter): radius 5 and 10 digests taken before the radius-3 ring was added
 // (outputs on existing inputs must not change), radius 3's own (the same bytes on aarch64).
+// Radius 10 finds no corner here; its two flat predictions lie within its 18 px margin, whose
+// windows are searched whole since the border patch (the best pixel of a not-found fix moved).
 cv::Mat golden_foreshortened_input() {
     const int W = 320, H = 240;
     // u (the 9 px direction), v (24 px) in 1/2^20 squares per 1/8 px: board point (15.3, 5.4)
@@ -420,7 +486,7 @@ TEST(XCorner, GoldenDigestForeshortened) {
     };
     const Case cases[] = {{5, 4, 0x6dffdf5dd9a12116ull, 0x3ffd68ff48aaeeb8ull},
                           {5, 2, 0x386dc103cb72363cull, 0xbfb7b2921f6dba44ull},
-                          {10, 4, 0x4d25767f9dce13f5ull, 0x79e48d1640a72d7cull},
+                          {10, 4, 0x4d25767f9dce13f5ull, 0x6f9ac62d4ac1f5a2ull},
                           {3, 3, 0xbb04b18ddfc39d10ull, 0xfbf604aa4e54a89dull},
                           {3, 2, 0x602efff121df3883ull, 0xf0f779496c9ff0a0ull}};
     for (const Case& c : cases) {
