@@ -178,7 +178,9 @@ Status detect_xcorners(const cv::Mat& gray8, const XCornerParams& params,
 // of the rounded prediction, where it is a local maximum inside that window and passes the checks;
 // else the strongest within +-search_radius_px (a square window around the rounded prediction).
 // It is checked and refined as in detection. out is resized to predicted_px.size(), one fix per
-// prediction, in order.
+// prediction, in order. Near the image border the window reaches to ring_radius_px + 1 from it
+// (the response ring on real pixels; beyond them the image is mirrored for the outer ring and the
+// smoothing), and a corner must end up ring_radius_px inside: detection's margin is wider.
 Status refine_xcorners(const cv::Mat& gray8, const std::vector<cv::Point2f>& predicted_px,
                        int search_radius_px, std::vector<XCornerFix>& out,
                        const XCornerParams& params = XCornerParams{});
