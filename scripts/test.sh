@@ -30,6 +30,7 @@ fi
 
 # Below this much free disk, each tree is pruned once its tests have run (below).
 SKINCAP_TEST_MIN_FREE_GIB=${SKINCAP_TEST_MIN_FREE_GIB:-10}
+jobs=${SKINCAP_TEST_JOBS:-$(nproc)}
 passed=0 failed=0 status=0
 for p in "${presets[@]}"; do
   stamp "configure $p"; mkdir -p build
@@ -43,7 +44,10 @@ for p in "${presets[@]}"; do
   fi
   stamp "test $p"
   log="build/$p/ctest.log"
-  if ctest --preset "$p" 2>&1 | tee "$log"; then :; else status=1; fi
+  # As many tests at once as the machine has cores (SKINCAP_TEST_JOBS): the tests are
+  # independent (own ports, own folders) and most use one core; serial, the sanitizer tree alone
+  # took 15 minutes.
+  if ctest --preset "$p" -j "$jobs" 2>&1 | tee "$log"; then :; else status=1; fi
   line=$(grep -E 'tests passed, [0-9]+ tests failed out of [0-9]+' "$log" | tail -n 1 || true)
   if [ -n "$line" ]; then
     total=$(sed -E 's/.* out of ([0-9]+).*/\1/' <<<"$line")
