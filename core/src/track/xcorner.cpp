@@ -1106,7 +1106,9 @@ void refine_one(const cv::Mat& img, const Ring& ring, const PairTable& pairs,
 }
 
 // Near the image border (within refine_margin) the search runs on a copy of its neighbourhood
-// whose outside is the image mirrored (BORDER_REFLECT_101): the response ring and the symmetry
+// whose outside is the image mirrored (BORDER_REFLECT_101; BORDER_ISOLATED: an image that is a
+// view into a larger buffer, one camera's half, is mirrored too, its neighbour never read): the
+// response ring and the symmetry
 // window still lie on real pixels (the window is kept ring_radius_px + 1 inside the image, and the
 // corner must end up ring_radius_px inside), only the verification's outer ring and the smoothing
 // reach the mirror. A corner 6-12 px from the border (the arm leaving the frame) is then still
@@ -1169,7 +1171,8 @@ Status refine_xcorners(const cv::Mat& gray8, const std::vector<cv::Point2f>& pre
             patch_buf.create(kMaxBorderPatch, kMaxBorderPatch, CV_8UC1);
         cv::Mat patch = patch_buf(cv::Rect(0, 0, pw, ph));
         cv::copyMakeBorder(gray8(cv::Rect(sx0, sy0, sx1 - sx0, sy1 - sy0)), patch, sy0 - oy,
-                           oy + ph - sy1, sx0 - ox, ox + pw - sx1, cv::BORDER_REFLECT_101);
+                           oy + ph - sy1, sx0 - ox, ox + pw - sx1,
+                           cv::BORDER_REFLECT_101 | cv::BORDER_ISOLATED);
         const Ring patch_ring = make_ring(p.ring_radius_px, static_cast<ptrdiff_t>(patch.step[0]));
         refine_one(patch, patch_ring, pairs, p, pr - cv::Point2f(float(ox), float(oy)),
                    search_radius_px, bx0 - ox, bx1 - ox, by0 - oy, by1 - oy, lanes, fix);

@@ -159,6 +159,83 @@ TEST(XCorner, OrientationAndPolarity) {
 }
 
 // ---------------------------------------------------------------------------------------------
+// The border search on real photographs: each board corner of OpenCV's samples, refined in a view
+// of the photo cut so that the corner lies 6-11 px from that view's edge (each of the four edges;
+// the view is part of a larger buffer, as a camera buffer's half would be), is found where the
+// whole photo puts it. The pixels beyond the cut exist in memory and must not be read.
+TEST(XCorner, BorderSearchOnOpenCvSampleImages) {
+    const std::string dir = SKINCAP_SHARED_DIR "/data/opencv-stereo-chessboard/";
+    if (!std::filesystem::exists(dir + "left01.jpg"))
+        GTEST_SKIP() << "no sample images at " << dir;
+    const cv::TermCriteria crit(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, 0.01);
+    int n = 0, found = 0;
+    double sum = 0, mx = 0;
+    for (const char* side : {"left", "right"}) {
+        for (int i = 1; i <= 14; ++i) {
+            if (i == 10)
+                continue;
+            char name[32];
+            std::snprintf(name, sizeof name, "%s%02d.jpg", side, i);
+            const cv::Mat img = cv::imread(dir + name, cv::IMREAD_GRAYSCALE);
+            ASSERT_FALSE(img.empty()) << name;
+            std::vector<cv::Point2f> corners;
+            if (!cv::findChessboardCorners(
+                    img, cv::Size(9, 6), corners,
+                    cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE))
+                continue;
+            cv::cornerSubPix(img, corners, cv::Size(5, 5), cv::Size(-1, -1), crit);
+            std::vector<XCornerFix> whole, cut;
+            cv::Mat buffer(img.size(), CV_8UC1);
+            ASSERT_TRUE(refine_xcorners(img, corners, 2, whole).ok());
+            for (size_t k = 0; k < corners.size(); ++k) {
+                if (!whole[k].found)
+                    continue;
+                const cv::Point2f c = whole[k].corner.position_px;
+                for (int edge = 0; edge < 4; ++edge) {
+                    const int d = 6 + static_cast<int>((k + edge) % 6);  // 6..11 px
+                    const int cx = static_cast<int>(std::floor(c.x));
+                    const int cy = static_cast<int>(std::floor(c.y));
+                    cv::Rect r(0, 0, img.cols, img.rows);
+                    if (edge == 0)
+                        r.x = cx - d, r.width = img.cols - r.x;
+                    else if (edge == 1)
+                        r.width = cx + 1 + d;
+                    else if (edge == 2)
+                        r.y = cy - d, r.height = img.rows - r.y;
+                    else
+                        r.height = cy + 1 + d;
+                    if ((r & cv::Rect(0, 0, img.cols, img.rows)) != r)
+                        continue;
+                    // The view shares a buffer whose pixels beyond it are flat grey: read,
+                    // they would cut the corner's squares off at the edge.
+                    buffer.setTo(cv::Scalar(128));
+                    img(r).copyTo(buffer(r));
+                    const cv::Mat view = buffer(r);
+                    const cv::Point2f at = corners[k] - cv::Point2f(float(r.x), float(r.y));
+                    ASSERT_TRUE(refine_xcorners(view, {at}, 2, cut).ok());
+                    ++n;
+                    if (!cut[0].found)
+                        continue;
+                    ++found;
+                    const double e = cv::norm(cut[0].corner.position_px +
+                                              cv::Point2f(float(r.x), float(r.y)) - c);
+                    sum += e;
+                    mx = std::max(mx, e);
+                }
+            }
+        }
+    }
+    std::printf(
+        "border search on the sample photos: %d of %d corner views found 6-11 px from the "
+        "edge, offset from the whole photo's fix mean %.4f max %.4f px\n",
+        found, n, sum / std::max(1, found), mx);
+    ASSERT_GE(n, 1000);
+    EXPECT_GE(found, n * 97 / 100);
+    EXPECT_LT(sum / std::max(1, found), 0.01);
+    EXPECT_LT(mx, 0.05);
+}
+
+// ---------------------------------------------------------------------------------------------
 // OpenCV's sample chessboard photos. Wherever findChessboardCorners finds the 9x6 board, all 54
 // corners must be among our detections. Reference positions: cornerSubPix with an 11x11 window
 // (winSize 5,5; like our 9x9 symmetry window) and with the 23x23 window of OpenCV's stereo_calib
