@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # SPDX-License-Identifier: Apache-2.0
 # The test command (README.md; .ci/run runs exactly this): installs what is missing, checks formatting,
-# builds the host, host-minimal (no device backends), sanitizer and aarch64 trees with their
-# benchmarks, and runs every test suite (the aarch64 one under qemu-user).
+# builds the host, host-minimal (no device backends), sanitizer, aarch64 and fuzz trees (host and
+# aarch64 with the benchmarks), and runs every test suite (the aarch64 one under qemu-user).
 #   scripts/test.sh [PRESET ...]     default: host host-minimal host-asan aarch64 fuzz
 set -euo pipefail
 cd "$(dirname "$0")/.."
