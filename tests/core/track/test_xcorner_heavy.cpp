@@ -159,6 +159,23 @@ TEST(XCorner, OrientationAndPolarity) {
 }
 
 // ---------------------------------------------------------------------------------------------
+// One of OpenCV's sample chessboard photos (side "left" or "right", i in 1..14), grey (empty if it
+// cannot be read), and whether findChessboardCorners finds the 9x6 board on it (its corners).
+cv::Mat sample_photo(const char* side, int i, std::string& name, std::vector<cv::Point2f>& board,
+                     bool& on_photo) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%s%02d.jpg", side, i);
+    name = buf;
+    cv::Mat img = cv::imread(SKINCAP_SHARED_DIR "/data/opencv-stereo-chessboard/" + name,
+                             cv::IMREAD_GRAYSCALE);
+    board.clear();
+    on_photo = !img.empty() && cv::findChessboardCorners(
+                                   img, cv::Size(9, 6), board,
+                                   cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE);
+    return img;
+}
+
+// ---------------------------------------------------------------------------------------------
 // The border search on real photographs: each board corner of OpenCV's samples, refined in a view
 // of the photo cut so that the corner lies 6-11 px from that view's edge (each of the four edges;
 // the view is part of a larger buffer, as a camera buffer's half would be), is found where the
@@ -174,14 +191,12 @@ TEST(XCorner, BorderSearchOnOpenCvSampleImages) {
         for (int i = 1; i <= 14; ++i) {
             if (i == 10)
                 continue;
-            char name[32];
-            std::snprintf(name, sizeof name, "%s%02d.jpg", side, i);
-            const cv::Mat img = cv::imread(dir + name, cv::IMREAD_GRAYSCALE);
-            ASSERT_FALSE(img.empty()) << name;
+            std::string name;
             std::vector<cv::Point2f> corners;
-            if (!cv::findChessboardCorners(
-                    img, cv::Size(9, 6), corners,
-                    cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE))
+            bool on_photo = false;
+            const cv::Mat img = sample_photo(side, i, name, corners, on_photo);
+            ASSERT_FALSE(img.empty()) << name;
+            if (!on_photo)
                 continue;
             cv::cornerSubPix(img, corners, cv::Size(5, 5), cv::Size(-1, -1), crit);
             std::vector<XCornerFix> whole, cut;
@@ -259,14 +274,12 @@ TEST(XCorner, OpenCvSampleImages) {
         for (int i = 1; i <= 14; ++i) {
             if (i == 10)
                 continue;
-            char name[32];
-            std::snprintf(name, sizeof name, "%s%02d.jpg", side, i);
-            const cv::Mat img = cv::imread(dir + name, cv::IMREAD_GRAYSCALE);
-            ASSERT_FALSE(img.empty()) << name;
+            std::string name;
             std::vector<cv::Point2f> found;
-            if (!cv::findChessboardCorners(
-                    img, cv::Size(9, 6), found,
-                    cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE))
+            bool on_photo = false;
+            const cv::Mat img = sample_photo(side, i, name, found, on_photo);
+            ASSERT_FALSE(img.empty()) << name;
+            if (!on_photo)
                 continue;
             ++boards;
             std::vector<cv::Point2f> r5 = found, r11 = found;
@@ -304,7 +317,7 @@ TEST(XCorner, OpenCvSampleImages) {
                     std::printf(
                         "  %s: detection off the board at (%.2f, %.2f), response %d, "
                         "contrast %d\n",
-                        name, det[k].position_px.x, det[k].position_px.y, det[k].response,
+                        name.c_str(), det[k].position_px.x, det[k].position_px.y, det[k].response,
                         det[k].contrast);
                 }
             if (mine.size() == r5.size()) {
