@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # SPDX-License-Identifier: Apache-2.0
-# scripts/accuracy.sh --stress [SEEDS] [FRAMES]: for seeds 1..SEEDS (default 24) a stress take of
-# FRAMES frames (default 120; every scene parameter drawn from the seed, see the take's stress.yml),
+# scripts/accuracy.sh --stress [SEEDS] [FRAMES] [FIRST]: for seeds FIRST..FIRST+SEEDS-1 (default
+# 24 seeds from 1) a stress take of FRAMES frames (default 120; every scene parameter drawn from the
+# seed, see the take's stress.yml),
 # reconstructed and scored. Prints a Markdown table (one row per seed, then worst / mean) and the
 # targets any seed missed. Progress goes to stderr; the takes stay in the output folder.
 #   SKINCAP_ACCURACY_OUT  folder (default out/accuracy-stress-<date>-<time>)
@@ -10,14 +11,17 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 seeds=${1:-24}
 frames=${2:-120}
+first=${3:-1}
 [[ "$seeds" =~ ^[0-9]+$ && "$seeds" -ge 1 ]] || { echo "accuracy.sh --stress: SEEDS must be a positive integer, got '$seeds'" >&2; exit 2; }
 [[ "$frames" =~ ^[0-9]+$ && "$frames" -ge 1 ]] || { echo "accuracy.sh --stress: FRAMES must be a positive integer, got '$frames'" >&2; exit 2; }
+[[ "$first" =~ ^[0-9]+$ && "$first" -ge 1 ]] || { echo "accuracy.sh --stress: FIRST must be a positive integer, got '$first'" >&2; exit 2; }
+last=$((first + seeds - 1))
 out=${SKINCAP_ACCURACY_OUT:-out/accuracy-stress-$(date +%Y%m%d-%H%M%S)}
 skincap=build/host/tools/skincap
 [ -x "$skincap" ] || { cmake --preset host >/dev/null && cmake --build --preset host --target skincap; }
 mkdir -p "$out"
-for seed in $(seq 1 "$seeds"); do
-  echo "accuracy.sh --stress: seed $seed of $seeds ($frames frames)" >&2
+for seed in $(seq "$first" "$last"); do
+  echo "accuracy.sh --stress: seed $seed of $first..$last ($frames frames)" >&2
   d="$out/stress-$seed"
   rm -f "$d-failed"
   if ! "$skincap" sim --scenario stress --frames "$frames" --seed "$seed" --out "$d-take" >"$d-sim.log" 2>&1; then
@@ -28,9 +32,9 @@ for seed in $(seq 1 "$seeds"); do
   fi
   "$skincap" score --take "$d-take" --recon "$d-mesh" >"$d-score.txt" 2>"$d-score.log" || echo score >"$d-failed"
 done
-python3 - "$out" "$seeds" "$frames" <<'PY'
+python3 - "$out" "$first" "$last" "$frames" <<'PY'
 import math, os, re, sys
-out, seeds, frames = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+out, first, last, frames = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
 F = r"([-+0-9.eE]+|nan|inf)"
 BANDS = [("<=45", "≤45°"), ("45-60", "45–60°"), ("60-70", "60–70°"), ("70-75", "70–75°"),
          ("<=60", "≤60°")]
@@ -52,7 +56,7 @@ def read(path):
         return ""
 
 rows = []
-for seed in range(1, seeds + 1):
+for seed in range(first, last + 1):
     d = os.path.join(out, f"stress-{seed}")
     r = {"seed": seed, "failed": read(d + "-failed").strip()}
     y = read(d + "-take/stress.yml")
@@ -94,7 +98,7 @@ cols = ["seed", "square [mm]", "k1 L / R", "res", "blur [px]", "noise", "dist [m
         "join delay mean [frames]", "identity errors", "state-0 RMSE ≤60° [mm]",
         "60–70° [mm]", "70–75° [mm]", "state-0 RMSE all [mm]",
         "60–70° whole X / reported of those", "70–75° whole X / reported of those"]
-print(f"stress scenario, seeds 1..{seeds}, {frames} frames each; shares in % of the visible corners")
+print(f"stress scenario, seeds {first}..{last}, {frames} frames each; shares in % of the visible corners")
 print("(whole X: the share of them whose four squares reach 8 px from the corner in both images, "
       "what a ring detector can see, and the share of those reported)")
 print()

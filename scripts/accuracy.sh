@@ -5,8 +5,9 @@
 # ground truth (state-0 RMSE and max error, coverage, identity errors, states 1 and 2, the
 # re-acquisition delay, learned mu/sigma next to the true square). Prints a Markdown table; the takes stay in the output folder for a look.
 #   scripts/accuracy.sh [FRAMES]        (default 240 frames: 4 s at 60 Hz)
-#   scripts/accuracy.sh --stress [SEEDS] [FRAMES]
-#                                       (default 24 seeds, 1..SEEDS, of 120 frames): the stress
+#   scripts/accuracy.sh --stress [SEEDS] [FRAMES] [FIRST]
+#                                       (default 24 seeds, 1..SEEDS, of 120 frames; FIRST: the
+#                                       seeds FIRST..FIRST+SEEDS-1 instead): the stress
 #                                       scenario, every scene parameter drawn from the seed; one row
 #                                       per seed, a worst / mean row, then the targets missed.
 #                                       Progress on stderr.

@@ -303,15 +303,22 @@ struct Tracker::Impl {
     cv::Point3d centre_mm[2];
     int normal_sign = 0;
     std::array<std::vector<uint8_t>, 2> facing;  // per view, per vertex, this frame (predict)
+    // Per view and vertex, this frame: kGrazing where the corner was found in that view in the
+    // last frame and its predicted surface faces that camera at grazing_above_deg to
+    // grazing_below_deg.
+    std::array<std::vector<uint8_t>, 2> grazing;
     void predict_facing();
 
     // Grazing angles: the small ring's parameters, and per view and vertex the shortest edge to a
     // lattice neighbour when both were last found [px] (NaN: none known).
     XCornerParams small_xc;
+    // The small ring's checks loosened for a corner turning away
+    // (TrackerParams::grazing_above_deg).
+    XCornerParams grazing_xc;
     // The same two with TrackerParams::extension_min_response, for the extension's searches.
     XCornerParams faint_xc, faint_small_xc;
-    // refine_each's per-search flags: which of the four parameter sets.
-    static constexpr uint8_t kSmallRing = 1, kFaint = 2;
+    // refine_each's per-search flags: which parameter set (kGrazing only with kSmallRing).
+    static constexpr uint8_t kSmallRing = 1, kFaint = 2, kGrazing = 4;
     std::array<std::vector<float>, 2> short_px;
     // Scratch of refine_each.
     std::vector<uint8_t> each_radius, each_small;
@@ -443,11 +450,12 @@ struct Tracker::Impl {
     // Where the ring of radius 5 found nothing, the small one, in a window within half a square:
     // the X of a square that turns away is no longer point-symmetric as far out as 7 px before
     // its squares are narrow (a sleeve curves away under the outer ring). faint: kFaint for the
-    // extension's searches.
+    // extension's searches. grazing: per where[i], kGrazing for a corner turning away (the
+    // member grazing), else 0; null: none is.
     template <class ShortSide>
     Status small_ring_fallback(const cv::Mat& img, const std::vector<cv::Point2f>& where,
                                int radius, std::vector<XCornerFix>& fix, ShortSide short_side,
-                               uint8_t faint = 0) {
+                               uint8_t faint = 0, const std::vector<uint8_t>* grazing = nullptr) {
         fb_idx.clear();
         fb_where.clear();
         fb_radius.clear();
@@ -464,7 +472,9 @@ struct Tracker::Impl {
         }
         if (fb_idx.empty())
             return {};
-        fb_small.assign(fb_idx.size(), uint8_t(kSmallRing | faint));
+        fb_small.resize(fb_idx.size());
+        for (size_t q = 0; q < fb_idx.size(); ++q)
+            fb_small[q] = uint8_t(kSmallRing | faint | (grazing ? (*grazing)[fb_idx[q]] : 0));
         if (auto s = refine_each(img, fb_where, fb_radius, fb_small, fb_fix); !s)
             return s;
         for (size_t q = 0; q < fb_idx.size(); ++q) {
@@ -501,11 +511,12 @@ Status Tracker::Impl::refine_each(const cv::Mat& img, const std::vector<cv::Poin
     bool uniform = true;
     for (size_t i = 1; i < n && uniform; ++i)
         uniform = radius[i] == radius[0] && small[i] == small[0];
-    const XCornerParams* params[4] = {&prm.xcorner, &small_xc, &faint_xc, &faint_small_xc};
+    const XCornerParams* params[8] = {&prm.xcorner, &small_xc,   &faint_xc, &faint_small_xc,
+                                      &prm.xcorner, &grazing_xc, &faint_xc, &grazing_xc};
     if (n == 0 || uniform)
-        return refine_xcorners(img, where, n ? radius[0] : 0, out, *params[n ? small[0] & 3 : 0]);
+        return refine_xcorners(img, where, n ? radius[0] : 0, out, *params[n ? small[0] & 7 : 0]);
     out.resize(n);
-    for (int sm = 0; sm < 4; ++sm) {
+    for (int sm = 0; sm < 8; ++sm) {
         for (int r = 0; r <= prm.max_search_radius_px; ++r) {
             each_idx.clear();
             each_where.clear();
@@ -742,6 +753,11 @@ Result<std::unique_ptr<Tracker>> Tracker::create(const RestModel& rest,
     if (prm.extension_min_response < 0)
         return make_error(Errc::invalid_argument,
                           "tracker: extension_min_response must not be negative");
+    if (!(prm.grazing_above_deg >= 0.f && prm.grazing_above_deg <= prm.grazing_below_deg &&
+          prm.grazing_below_deg <= 90.f))
+        return make_error(Errc::invalid_argument,
+                          "tracker: grazing_above_deg and grazing_below_deg must be in 0..90, in "
+                          "that order");
     auto m = std::make_unique<Impl>();
     m->calib = calib;
     m->prm = prm;
@@ -757,6 +773,17 @@ Result<std::unique_ptr<Tracker>> Tracker::create(const RestModel& rest,
     m->faint_xc = prm.xcorner;
     m->faint_xc.min_response = std::min(prm.xcorner.min_response, prm.extension_min_response);
     m->faint_small_xc = xcorner_params_for_ring_radius(3, m->faint_xc);
+    // A corner turning away: the squares beyond it curve out of sight within the outer ring, so its
+    // boundaries bend (inner and outer rings' crossings up to 22, 22 and 27 degrees from the
+    // ring's, opposite crossings up to 22 degrees off a half turn, against 13, 11, 15 and 12), and
+    // they turn from the lamp (half the response). Measured on the 24 stress seeds (the note of
+    // issue 16): 60-70 deg 92.5 -> 94.9 %, 70-75 deg 58.2 -> 62.6 %.
+    m->grazing_xc = m->small_xc;
+    m->grazing_xc.max_inner_bend = 4000;
+    m->grazing_xc.max_outer_bend = 4000;
+    m->grazing_xc.max_inner_outer_bend = 5000;
+    m->grazing_xc.max_opposite_error = 4000;
+    m->grazing_xc.min_response = m->small_xc.min_response / 2;
     for (int v = 0; v < 2; ++v) {
         const cv::Matx33d R = calib.rotation(v);
         const cv::Vec3d c = -(R.t() * calib.translation_mm(v));
@@ -887,14 +914,23 @@ void Tracker::Impl::predict_facing() {
     constexpr double kFacingCos = -0.1;  // 96 degrees
     facing[0].assign(n, 1);
     facing[1].assign(n, 1);
+    grazing[0].assign(n, 0);
+    grazing[1].assign(n, 0);
+    const bool grazing_on = prm.grazing_above_deg < prm.grazing_below_deg;
+    const double grazing_cos[2] = {std::cos(double(prm.grazing_above_deg) * (CV_PI / 180.0)),
+                                   std::cos(double(prm.grazing_below_deg) * (CV_PI / 180.0))};
     for (size_t i = 0; i < n; ++i) {
         cv::Vec3d nrm;
         if (!normal_of(i, nrm))
             continue;
         for (int v = 0; v < 2; ++v) {
             const cv::Vec3d to_cam(centre_mm[v] - P[i]);
-            facing[size_t(v)][i] = double(normal_sign) * nrm.dot(to_cam) >=
-                                   kFacingCos * cv::norm(nrm) * cv::norm(to_cam);
+            const double dot = double(normal_sign) * nrm.dot(to_cam);
+            facing[size_t(v)][i] = dot >= kFacingCos * cv::norm(nrm) * cv::norm(to_cam);
+            const double norms = cv::norm(nrm) * cv::norm(to_cam);
+            const bool turning_away = dot < grazing_cos[0] * norms && dot > grazing_cos[1] * norms;
+            grazing[size_t(v)][i] =
+                grazing_on && turning_away && vt.view[size_t(v)].found[i] ? kGrazing : uint8_t{0};
         }
     }
 }
@@ -905,7 +941,7 @@ Status Tracker::Impl::refine(const cv::Mat* img[2], uint64_t frame_index) {
         int radius = prm.min_search_radius_px;
         predict_view(v, radius);
         // Corners whose squares are foreshortened (turning away, grazing): the small ring, in a
-        // window within half a square.
+        // window within half a square; with the grazing checks where a tracked corner turns away.
         const size_t n = topo->vertex_count();
         auto& sp = short_px[size_t(v)];
         sp.resize(n);
@@ -913,15 +949,16 @@ Status Tracker::Impl::refine(const cv::Mat* img[2], uint64_t frame_index) {
         each_small.resize(n);
         for (size_t i = 0; i < n; ++i) {
             sp[i] = shortest_edge_px(v, i);
-            each_small[i] = small_squares(sp[i]);
+            each_small[i] = small_squares(sp[i]) ? uint8_t(kSmallRing | grazing[size_t(v)][i]) : 0;
             each_radius[i] = uint8_t(window_for(radius, sp[i]));
         }
         if (auto s = refine_each(*img[v], cur.view[size_t(v)].pred_px, each_radius, each_small,
                                  cur.view[size_t(v)].fix);
             !s)
             return s.error();
-        if (auto s = small_ring_fallback(*img[v], cur.view[size_t(v)].pred_px, radius,
-                                         cur.view[size_t(v)].fix, [&](size_t i) { return sp[i]; });
+        if (auto s = small_ring_fallback(
+                *img[v], cur.view[size_t(v)].pred_px, radius, cur.view[size_t(v)].fix,
+                [&](size_t i) { return sp[i]; }, 0, &grazing[size_t(v)]);
             !s)
             return s.error();
         retry_view(v, *img[v]);

@@ -165,10 +165,15 @@ TEST(Tracker, BulgeFastAndFlexion) {
 TEST(Tracker, StressSeedsKeepTheWholeVisibleSurface) {
     const TrackRun r1 = track_scenario(Scenario::stress, 60, 1);
     expect_whole_surface(r1.score, "stress seed 1");
+    // The grazing checks (TrackerParams::grazing_above_deg) are for corners found in that view in
+    // the last frame. Searched so where a corner had been lost (hidden by the occluder, say), they
+    // took points up to 2.9 mm off here (0.66 mm at most now) and 8.9 mm off on seed 2's take.
+    EXPECT_LE(r1.score.state[0].max_mm, 1.5);
     // Seed 2: the arm 1.29 m away, noise 3.6 grey levels. Precision misses the targets (0.1 and
-    // 0.3 mm): measured 0.114, 0.310 and 0.357 mm.
+    // 0.3 mm): measured 0.114, 0.316 and 0.373 mm (0.358 at 70-75 deg before corners turning away
+    // were followed, TrackerParams::grazing_above_deg, which took 61.5 -> 68.2 % of them).
     SurfaceBounds far;
-    far.rmse_60_mm = 0.125, far.rmse_60_70_mm = 0.33, far.rmse_70_75_mm = 0.38;
+    far.rmse_60_mm = 0.125, far.rmse_60_70_mm = 0.33, far.rmse_70_75_mm = 0.39;
     const TrackRun r2 = track_scenario(Scenario::stress, 60, 2);
     expect_whole_surface(r2.score, "stress seed 2", far);
 }
@@ -193,6 +198,8 @@ TEST(Tracker, ClosedSleeveMeetsItselfAcrossTheSeam) {
     // edges and offsets were left out).
     // 1.80 mm one-view RMSE here before rows found again together were validated by their edges
     // and lines (validate()'s second pass), 1.27 mm after.
+    // 1.38 mm since corners turning away are followed (TrackerParams::grazing_above_deg; 93
+    // estimates, 103 at 1.27 mm before: some of those are measured now).
     EXPECT_LE(r.score.state[1].rmse_mm, 1.6);
     EXPECT_LE(r.score.state[2].rmse_mm, 12.0);
     expect_whole_surface(r.score, "seam");
@@ -253,6 +260,32 @@ TEST(Tracker, RowTurningFromTheLightJoins) {
     EXPECT_LE(b[3].rmse_mm(), 0.3);
     EXPECT_EQ(b[4].worst, 1.0);
     EXPECT_EQ(r.score.identity_errors, 0u);
+}
+
+// Seeds 7 and 11 turn rows away from the cameras until their squares beyond the corners curve
+// out of sight: the X's boundaries bend and the lamp's light leaves them, and the small ring's
+// checks lost those corners while they were still in plain view. Followed with looser checks
+// (TrackerParams::grazing_above_deg), they stay. Through the CLI, 120 frames: seed 7 60-70 deg
+// 83.0 -> 90.9 %, seed 11 70-75 deg 29.8 -> 40.8 % and its worst frame at <= 60 deg 92.3 -> 100 %.
+TEST(Tracker, CornersTurningAwayAreFollowed) {
+    TrackerParams off;
+    off.grazing_above_deg = off.grazing_below_deg;
+    for (uint64_t seed : {7u, 11u}) {
+        const TrackRun r = track_scenario(Scenario::stress, 60, seed);
+        const TrackRun before = track_scenario(Scenario::stress, 60, seed, off);
+        const auto& b = r.score.by_angle;
+        const auto& b0 = before.score.by_angle;
+        std::printf(
+            "stress seed %llu, 60 frames: 60-70 deg %.4f (not followed: %.4f), 70-75 deg %.4f "
+            "(%.4f); state-0 RMSE 60-70 %.4f (%.4f), 70-75 %.4f (%.4f) mm\n",
+            (unsigned long long)seed, b[2].mean_share(), b0[2].mean_share(), b[3].mean_share(),
+            b0[3].mean_share(), b[2].rmse_mm(), b0[2].rmse_mm(), b[3].rmse_mm(), b0[3].rmse_mm());
+        EXPECT_EQ(r.score.identity_errors, 0u) << seed;
+        EXPECT_EQ(before.score.identity_errors, 0u) << seed;
+        EXPECT_GE(b[2].mean_share(), b0[2].mean_share() + 0.02) << seed;
+        EXPECT_GE(b[3].mean_share(), b0[3].mean_share() + 0.05) << seed;
+        EXPECT_LE(b[4].rmse_mm(), 0.1) << seed;
+    }
 }
 
 // The frame after the rest pose has no velocity yet: seed 13's arm moves about 4 px then, beyond

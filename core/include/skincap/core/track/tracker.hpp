@@ -62,6 +62,17 @@ struct TrackerParams {
     // xcorner_params_for_ring_radius) and a search window within half a square, so that the next
     // corner along the foreshortened direction, of the other kind, cannot be taken instead [px].
     float small_ring_below_px = 13.0f;
+    // Grazing angles, a known corner as it turns away: where neither ring found a corner that was
+    // found in a view in the last frame and whose predicted surface faces that camera at an angle
+    // between these two, the small ring looks again with looser checks (its boundaries may bend
+    // where the squares beyond it curve out of sight, and half the response where they turn from
+    // the light). Only corners already tracked: at an occluder's edge, a corner hidden in the last
+    // frame, the looser checks took a junction of the edge 8.9 mm off (stress seed 2). Not past
+    // 70 deg: followed to 75 deg, the edge of a closed sleeve fed the fill of its hidden back
+    // positions whose drift, 240 frames on, put a column found again across the seam 60 mm off
+    // (an identity error; the seam scenario). Equal: never.
+    float grazing_above_deg = 45.0f;
+    float grazing_below_deg = 70.0f;
     // The extension's X-corner searches (a corner joining the lattice, or found again next to
     // it) take peaks down to this response instead of xcorner.min_response (5 x ChESS R). A row
     // that turns away from the cameras turns away from the light too: its squares beyond the
