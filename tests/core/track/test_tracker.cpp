@@ -167,8 +167,9 @@ TEST(Tracker, StressSeedsKeepTheWholeVisibleSurface) {
     expect_whole_surface(r1.score, "stress seed 1");
     // The grazing checks (TrackerParams::grazing_above_deg) are for corners found in that view in
     // the last frame. Searched so where a corner had been lost (hidden by the occluder, say), they
-    // took points up to 2.9 mm off here (0.66 mm at most now) and 8.9 mm off on seed 2's take.
-    EXPECT_LE(r1.score.state[0].max_mm, 1.5);
+    // took points up to 0.96 mm off here (0.66 mm at most now; 2.9 mm before they stopped at 70
+    // deg) and, before that bound, 8.9 mm off on seed 2's take through the CLI.
+    EXPECT_LE(r1.score.state[0].max_mm, 0.8);
     // Seed 2: the arm 1.29 m away, noise 3.6 grey levels. Precision misses the targets (0.1 and
     // 0.3 mm): measured 0.114, 0.316 and 0.373 mm (0.358 at 70-75 deg before corners turning away
     // were followed, TrackerParams::grazing_above_deg, which took 61.5 -> 68.2 % of them).
