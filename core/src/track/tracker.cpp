@@ -923,11 +923,13 @@ void Tracker::Impl::predict_facing() {
         cv::Vec3d nrm;
         if (!normal_of(i, nrm))
             continue;
+        const double len_n = cv::norm(nrm);
         for (int v = 0; v < 2; ++v) {
             const cv::Vec3d to_cam(centre_mm[v] - P[i]);
             const double dot = double(normal_sign) * nrm.dot(to_cam);
-            facing[size_t(v)][i] = dot >= kFacingCos * cv::norm(nrm) * cv::norm(to_cam);
-            const double norms = cv::norm(nrm) * cv::norm(to_cam);
+            const double len_c = cv::norm(to_cam);
+            facing[size_t(v)][i] = dot >= kFacingCos * len_n * len_c;
+            const double norms = len_n * len_c;
             const bool turning_away = dot < grazing_cos[0] * norms && dot > grazing_cos[1] * norms;
             grazing[size_t(v)][i] =
                 grazing_on && turning_away && vt.view[size_t(v)].found[i] ? kGrazing : uint8_t{0};
