@@ -15,6 +15,12 @@ if(NOT CMAKE_CROSSCOMPILING)
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/sim_stress_determinism.sh $<TARGET_FILE:skincap>
                    ${CMAKE_CURRENT_BINARY_DIR}/sim_stress_determinism 8)
   set_tests_properties(sim_stress_determinism PROPERTIES TIMEOUT 300)
+  # Stress seed 38 loses the whole lattice behind its occluder: it must stay lost, not come back
+  # two squares over (sim, reconstruct and score, 56 frames).
+  add_test(NAME stress_lost_lattice
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/stress_lost_lattice.sh $<TARGET_FILE:skincap>
+                   ${CMAKE_CURRENT_BINARY_DIR}/stress_lost_lattice)
+  set_tests_properties(stress_lost_lattice PROPERTIES TIMEOUT 600)
 endif()
 # Runs `skincap sim`, `reconstruct` and `score` end to end on a small simulated take.
 skincap_test(test_tools_reconstruct SOURCES test_reconstruct.cpp LIBS skincap_core_io skincap_core_sim LABELS heavy)

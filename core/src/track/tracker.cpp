@@ -253,7 +253,13 @@ struct Tracker::Impl {
     };
     static constexpr int kExtendPasses = 4;    // rows that may join in one frame
     static constexpr int kBriefGapFrames = 4;  // validate(): an isolated corner estimated this long
-    std::vector<cv::Point3d> ext_pred_mm;      // per proposal: the continued line [mm]
+    // validate(): a one-view estimate found again within this fraction of its shortest image edge
+    // in both views.
+    static constexpr float kRefindImageFraction = 0.3f;
+    // estimate_occluded(): how far a one-view group without a valid corner in it may move from
+    // its prediction, in squares.
+    static constexpr double kFloatingJumpFraction = 0.5;
+    std::vector<cv::Point3d> ext_pred_mm;  // per proposal: the continued line [mm]
     std::vector<ExtendProposal> ext_props;
     UvKeySet ext_proposed;                              // uv keys proposed this frame
     std::array<std::vector<cv::Point2f>, 2> ext_where;  // per view, per proposal: predicted [px]
@@ -1112,12 +1118,33 @@ void Tracker::Impl::validate() {
         // edge), and is found again close to the estimate, which drifted for only that long: a
         // corner of the same kind one square off lies a whole square away.
         // (Or measured last frame, just found again there: no motion yet.)
+        // Estimated on its ray in one view last frame, and found again near the estimate's
+        // projection in both views, within a fraction of a square in the image: the estimate's
+        // depth can be off by more than the 3D tests allow (a patch seen in one view only), but
+        // a corner of the same kind is a square or more away in each image.
+        bool near_px = vt.state_last[i] == 1 && vt.unmeasured[i] == 0;
+        for (int v = 0; v < 2 && near_px; ++v) {
+            const float sq = short_px[size_t(v)][i];
+            near_px = std::isfinite(sq) &&
+                      cv::norm(vt.view[size_t(v)].px[i] - cur.view[size_t(v)].pred_px[i]) <=
+                          kRefindImageFraction * sq;
+        }
         const bool brief =
-            vt.state_last[i] <= 2 && vt.unmeasured[i] <= kBriefGapFrames && jump < 0.3 * mu;
-        cur.valid[i] = edges > 0 ? (2 * fails < edges && (!followed || jump < 0.5 * mu || pinned))
-                                 : ((vt.has_motion[i] && jump < prm.max_edge_change_mm) || brief);
+            (vt.state_last[i] <= 2 && vt.unmeasured[i] <= kBriefGapFrames && jump < 0.3 * mu) ||
+            near_px;
+        cur.valid[i] =
+            edges > 0 ? (2 * fails < edges && (!followed || jump < 0.5 * mu || pinned || near_px))
+                      : ((vt.has_motion[i] && jump < prm.max_edge_change_mm) || brief);
         // (Two perpendicular edges alone pass a corner one diagonal off: a line through it too.)
         far_only[i] = !cur.valid[i] && fails == 0 && edges >= 2 && lines > 0;
+        // A corner lost for longer than a brief gap has no estimate that moved with the surface,
+        // only where it was lost. With no anchored neighbour, nothing ties it to its identity: an
+        // occluder that had hidden the whole lattice for 8 frames while the arm moved two squares
+        // left it to come back two squares over, consistent in every edge, line and offset, and
+        // near its last positions. It comes back from the lattice: beside an anchored corner, or
+        // found again by the extension.
+        if (vt.state_last[i] == 3 && vt.unmeasured[i] > kBriefGapFrames && anchors == 0)
+            cur.valid[i] = 0, far_only[i] = 0;
     }
     // A row found again together after an estimate that drifted by half a square (hidden for
     // long in one view): far from its estimate, but every edge and line passes, two edges at
@@ -1428,6 +1455,17 @@ void Tracker::Impl::estimate_occluded(const MeshTopology& T, size_t n) {
         // fabric can make in a frame).
         if (!sol->converged || sol->max_residual_mm > prm.max_edge_change_mm)
             continue;
+        // A group with no valid corner to hold it has only its edge lengths to fix its depth
+        // (a patch seen in one view, away from the lattice): a tilted patch further along the rays
+        // fits them too. It was seen 40 mm off; kept only where it stays near its prediction.
+        if (pb.fixed_mm.empty()) {
+            bool near = true;
+            for (size_t q = 0; q < members.size() && near; ++q)
+                near = dist(sol->points_mm[size_t(unknown_of[members[q]])],
+                            cur.pos_pred_mm[members[q]]) <= kFloatingJumpFraction * mu;
+            if (!near)
+                continue;
+        }
         for (size_t i : members) {
             cur.state[i] = 1;
             cur.pos_mm[i] = sol->points_mm[size_t(unknown_of[i])];
@@ -1592,8 +1630,21 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
             const cv::Point3d& X1 = vt.pos_last_mm[i];
             const cv::Point3d& X2 = vt.pos_last_mm[size_t(back)];
             const bool curved = valid(back2);
-            const cv::Point3d pred =
+            cv::Point3d pred =
                 curved ? continue_arc(X1, X2, vt.pos_last_mm[size_t(back2)]) : 2.0 * X1 - X2;
+            if (!curved) {
+                // Two corners of a line alone continue it straight, a third of a square off on a
+                // sleeve: where a parallel line beside it already has the next corner, its step
+                // is the curved one.
+                for (int side : {(k + 1) % 4, (k + 3) % 4}) {
+                    const int32_t a = T.neighbours[i][size_t(side)];
+                    const int32_t b = valid(a) ? T.neighbours[size_t(a)][size_t(k)] : -1;
+                    if (valid(b)) {
+                        pred = X1 + (vt.pos_last_mm[size_t(b)] - vt.pos_last_mm[size_t(a)]);
+                        break;
+                    }
+                }
+            }
             const cv::Point2f step = vt.view[0].px[i] - vt.view[0].px[size_t(back)];
             props.push_back({uv, i, float(cv::norm(step)), curved, there});
             ext_pred_mm.push_back(pred);

@@ -289,6 +289,55 @@ TEST(Tracker, CornersTurningAwayAreFollowed) {
     }
 }
 
+// A patch of the sleeve estimated in one view with no measured corner among it (hidden from one
+// camera by the occluder while the lattice around it is lost in the other) has only its edge
+// lengths to fix its depth, and a patch tilted further along the rays fits them too. Such a group
+// is kept only where it stays near its prediction. Without that here: state-1 RMSE 2.88 mm, max
+// 10.7 mm (1.73 mm with it). Through the CLI (120 frames), seed 28 put a patch 41-52 mm behind
+// the arm in frame 70 (state-1 RMSE 6.75 -> 1.00 mm, max 46.5 -> 8.26 mm), and with validate()'s
+// near_px but not this check, corners found again there went 50 mm off into state 0.
+TEST(Tracker, OneViewPatchWithoutAMeasuredCornerStaysNearItsPrediction) {
+    const TrackRun r = track_scenario(Scenario::stress, 90, 7);
+    const auto& s1 = r.score.state[1];
+    std::printf("stress seed 7, 90 frames: state 1 %llu RMSE %.3f max %.3f mm\n",
+                (unsigned long long)s1.count, s1.rmse_mm, s1.max_mm);
+    EXPECT_EQ(r.score.identity_errors, 0u);
+    EXPECT_LE(s1.max_mm, 4.0);
+    EXPECT_LE(s1.rmse_mm, 1.0);
+}
+
+// Seed 25 turns a row into view beside a column whose line behind it is only two corners long
+// (the rest estimated): continued straight it was predicted a third of a square off, outside the
+// search window, and 7 of its corners joined 1-3 frames late at 56-59 deg (frames 70-73 through
+// the CLI). Where a parallel line beside it already has the next corner, its step is used.
+TEST(Tracker, RowBesideAShortLineJoinsAtOnce) {
+    const TrackRun r = track_scenario(Scenario::stress, 75, 25);
+    const auto& b = r.score.by_angle;
+    std::printf(
+        "stress seed 25, 75 frames: <=60 %.4f worst %.4f (frame %llu), join delay %.3f max "
+        "%llu\n",
+        b[4].mean_share(), b[4].worst, (unsigned long long)b[4].worst_frame,
+        r.score.join_delay_mean(), (unsigned long long)r.score.join_delay_max);
+    EXPECT_EQ(r.score.identity_errors, 0u);
+    EXPECT_GE(b[4].worst, 0.98);
+    EXPECT_LE(r.score.join_delay_max, 1u);
+}
+
+// A corner estimated in one view for a frame and found again in both, a few pixels from where the
+// estimate projects, but with the estimate's depth off by more than validate()'s 3D tests allow
+// (10 mm on seed 7's corner (2, -3) at 49 deg, frame 88 through the CLI: 92.3 % of 45-60 deg
+// reported there). Checked in the images (within 0.3 of a square in each), it is measured. Here
+// without it: 96.30 % in the worst frame at <= 60 deg, 95.45 % at 45-60 deg.
+TEST(Tracker, CornerFoundAgainNearItsOneViewEstimateIsMeasured) {
+    const TrackRun r = track_scenario(Scenario::stress, 90, 15);
+    const auto& b = r.score.by_angle;
+    std::printf("stress seed 15, 90 frames: <=60 %.4f worst %.4f, 45-60 worst %.4f (frame %llu)\n",
+                b[4].mean_share(), b[4].worst, b[1].worst, (unsigned long long)b[1].worst_frame);
+    EXPECT_EQ(r.score.identity_errors, 0u);
+    EXPECT_GE(b[4].worst, 0.98);
+    EXPECT_GE(b[1].worst, 0.98);
+}
+
 // The frame after the rest pose has no velocity yet: seed 13's arm moves about 4 px then, beyond
 // the smallest search window, and lost 19 % of its corners in frame 1 before the first window
 // after the rest pose was made the widest.
