@@ -1113,11 +1113,6 @@ void Tracker::Impl::validate() {
             anchors += j >= 0 && anchored[size_t(j)];
         }
         const bool pinned = fails == 0 && anchors >= 3;
-        // A corner with no neighbour to check it by that was interpolated for a frame or two, or
-        // estimated on its ray in one view (its squares or the neighbours' cut by an occluder's
-        // edge), and is found again close to the estimate, which drifted for only that long: a
-        // corner of the same kind one square off lies a whole square away.
-        // (Or measured last frame, just found again there: no motion yet.)
         // Estimated on its ray in one view last frame, and found again near the estimate's
         // projection in both views, within a fraction of a square in the image: the estimate's
         // depth can be off by more than the 3D tests allow (a patch seen in one view only), but
@@ -1129,6 +1124,11 @@ void Tracker::Impl::validate() {
                       cv::norm(vt.view[size_t(v)].px[i] - cur.view[size_t(v)].pred_px[i]) <=
                           kRefindImageFraction * sq;
         }
+        // A corner with no neighbour to check it by that was interpolated for a frame or two, or
+        // estimated on its ray in one view (its squares or the neighbours' cut by an occluder's
+        // edge), and is found again close to the estimate, which drifted for only that long: a
+        // corner of the same kind one square off lies a whole square away.
+        // (Or measured last frame, just found again there: no motion yet.)
         const bool brief =
             (vt.state_last[i] <= 2 && vt.unmeasured[i] <= kBriefGapFrames && jump < 0.3 * mu) ||
             near_px;
@@ -1591,6 +1591,20 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
     where[1].clear();
     ext_pred_mm.clear();
     auto valid = [&](int32_t j) { return j >= 0 && cur.valid[size_t(j)] != 0; };
+    // The parallel grid line beside corner i, in direction k: a valid neighbour a across the line
+    // whose own neighbour b in direction k is valid (found in the left view: its step is measured
+    // there), or {-1, -1}.
+    auto beside = [&](size_t i, int k) -> std::pair<int32_t, int32_t> {
+        for (int side : {(k + 1) % 4, (k + 3) % 4}) {
+            const int32_t a = T.neighbours[i][size_t(side)];
+            if (!valid(a))
+                continue;
+            const int32_t b = T.neighbours[size_t(a)][size_t(k)];
+            if (valid(b) && vt.view[0].found[size_t(a)] && vt.view[0].found[size_t(b)])
+                return {a, b};
+        }
+        return {-1, -1};
+    };
     for (size_t i = 0; i < n; ++i) {
         if (!cur.valid[i] || !vt.view[0].found[i] || !vt.view[1].found[i])
             continue;
@@ -1610,19 +1624,13 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
                 // No line behind it (a corner at a lattice's corner, or next to a hole): the step
                 // of a parallel grid line beside it, from its neighbour there to that one's
                 // neighbour in the same direction, continued from this corner.
-                for (int side : {(k + 1) % 4, (k + 3) % 4}) {
-                    const int32_t a = T.neighbours[i][size_t(side)];
-                    if (!valid(a))
-                        continue;
-                    const int32_t b = T.neighbours[size_t(a)][size_t(k)];
-                    if (!valid(b) || !vt.view[0].found[size_t(a)] || !vt.view[0].found[size_t(b)])
-                        continue;
+                const auto [a, b] = beside(i, k);
+                if (a >= 0) {
                     const cv::Point3d pred =
                         vt.pos_last_mm[i] + (vt.pos_last_mm[size_t(b)] - vt.pos_last_mm[size_t(a)]);
                     const cv::Point2f step = vt.view[0].px[size_t(b)] - vt.view[0].px[size_t(a)];
                     props.push_back({uv, i, float(cv::norm(step)), false, there});
                     ext_pred_mm.push_back(pred);
-                    break;
                 }
                 continue;
             }
@@ -1636,14 +1644,8 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
                 // Two corners of a line alone continue it straight, a third of a square off on a
                 // sleeve: where a parallel line beside it already has the next corner, its step
                 // is the curved one.
-                for (int side : {(k + 1) % 4, (k + 3) % 4}) {
-                    const int32_t a = T.neighbours[i][size_t(side)];
-                    const int32_t b = valid(a) ? T.neighbours[size_t(a)][size_t(k)] : -1;
-                    if (valid(b)) {
-                        pred = X1 + (vt.pos_last_mm[size_t(b)] - vt.pos_last_mm[size_t(a)]);
-                        break;
-                    }
-                }
+                if (const auto [a, b] = beside(i, k); a >= 0)
+                    pred = X1 + (vt.pos_last_mm[size_t(b)] - vt.pos_last_mm[size_t(a)]);
             }
             const cv::Point2f step = vt.view[0].px[i] - vt.view[0].px[size_t(back)];
             props.push_back({uv, i, float(cv::norm(step)), curved, there});
