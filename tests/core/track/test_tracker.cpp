@@ -295,7 +295,7 @@ TEST(Tracker, CornersTurningAwayAreFollowed) {
 // is kept only where it stays near its prediction. Without that here: state-1 RMSE 2.88 mm, max
 // 10.7 mm (1.73 mm with it). Through the CLI (120 frames), seed 28 put a patch 41-52 mm behind
 // the arm in frame 70 (state-1 RMSE 6.75 -> 1.00 mm, max 46.5 -> 8.26 mm), and with validate()'s
-// near_px but not this check, corners found again there went 50 mm off into state 0.
+// near_px but not this check, corners found again there went up to 74.8 mm off into state 0.
 TEST(Tracker, OneViewPatchWithoutAMeasuredCornerStaysNearItsPrediction) {
     const TrackRun r = track_scenario(Scenario::stress, 90, 7);
     const auto& s1 = r.score.state[1];
@@ -325,9 +325,10 @@ TEST(Tracker, RowBesideAShortLineJoinsAtOnce) {
 
 // A corner estimated in one view for a frame and found again in both, a few pixels from where the
 // estimate projects, but with the estimate's depth off by more than validate()'s 3D tests allow
-// (10 mm on seed 7's corner (2, -3) at 49 deg, frame 88 through the CLI: 92.3 % of 45-60 deg
-// reported there). Checked in the images (within 0.3 of a square in each), it is measured. Here
-// without it: 96.30 % in the worst frame at <= 60 deg, 95.45 % at 45-60 deg.
+// (seed 17's corner (7, -1) in frame 55 through the CLI: 10.4 mm from its estimate, found 1 and
+// 3.5 px from its projections on 32-35 px squares). Checked in the images (within 0.3 of a square
+// in each), it is measured. Here without it: 96.30 % in the worst frame at <= 60 deg, 95.45 % at
+// 45-60 deg.
 TEST(Tracker, CornerFoundAgainNearItsOneViewEstimateIsMeasured) {
     const TrackRun r = track_scenario(Scenario::stress, 90, 15);
     const auto& b = r.score.by_angle;
