@@ -31,6 +31,7 @@ namespace fs = std::filesystem;
 struct Args {
     std::string take, out, overlay, rest_model;
     double validity_c = 2.5;
+    bool affine_search = false;
     long long frames = -1;
     bool force = false;
 };
@@ -127,6 +128,7 @@ int run(const Args& a) {
 
     core::TrackerParams tp;
     tp.validity_c = a.validity_c;
+    tp.affine_search = a.affine_search;
     auto tracker = core::Tracker::create(rest, calib, tp);
     if (!tracker)
         throw std::runtime_error(tracker.error().message);
@@ -272,6 +274,10 @@ Command register_reconstruct(CLI::App& app) {
         ->check(CLI::PositiveNumber);
     sub->add_option("--frames", args->frames, "Only the first N frames")
         ->check(CLI::NonNegativeNumber);
+    sub->add_flag("--affine-search", args->affine_search,
+                  "Look for corners at 55-80 degrees, whose squares the image squeezes, with the "
+                  "search adapted to the foreshortening (more of a turning sleeve's edge, less "
+                  "precise there; TrackerParams::affine_search)");
     sub->add_flag("--force", args->force, "Replace existing output folders");
     return {sub, [args] { return run(*args); }};
 }

@@ -88,7 +88,7 @@ const Data& data() {
 }
 
 void track_frames(benchmark::State& state, const std::vector<cv::Mat>& left,
-                  const std::vector<cv::Mat>& right) {
+                  const std::vector<cv::Mat>& right, const TrackerParams& prm = {}) {
     const Data& d = data();
     std::unique_ptr<Tracker> tracker;
     MeshFrame mesh;
@@ -97,7 +97,7 @@ void track_frames(benchmark::State& state, const std::vector<cv::Mat>& left,
     for (auto _ : state) {
         if (f == 0) {
             state.PauseTiming();
-            auto created = Tracker::create(d.rest, d.calib, {});
+            auto created = Tracker::create(d.rest, d.calib, prm);
             tracker = std::move(created.value());
             state.ResumeTiming();
         }
@@ -126,6 +126,23 @@ void BM_CoreTrackStereoFrameOccluded30(benchmark::State& state) {
     track_frames(state, data().left_occ, data().right_occ);
 }
 BENCHMARK(BM_CoreTrackStereoFrameOccluded30)->Unit(benchmark::kMillisecond);
+
+// The two above with the search adapted to the foreshortening (TrackerParams::affine_search, off
+// by default): what it costs where it finds little (a board facing the cameras) and where an
+// occluder hides corners it must not look for at length.
+TrackerParams affine_on() {
+    TrackerParams p;
+    p.affine_search = true;
+    return p;
+}
+void BM_CoreTrackStereoFrameAffine(benchmark::State& state) {
+    track_frames(state, data().left, data().right, affine_on());
+}
+BENCHMARK(BM_CoreTrackStereoFrameAffine)->Unit(benchmark::kMillisecond);
+void BM_CoreTrackStereoFrameOccluded30Affine(benchmark::State& state) {
+    track_frames(state, data().left_occ, data().right_occ, affine_on());
+}
+BENCHMARK(BM_CoreTrackStereoFrameOccluded30Affine)->Unit(benchmark::kMillisecond);
 
 // The plain OpenCV pipeline, on the same frames and the same corners (features found once by
 // goodFeaturesToTrack on frame 0, paired between the views through the rest model).

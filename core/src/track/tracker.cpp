@@ -297,6 +297,9 @@ struct Tracker::Impl {
     std::vector<cv::Point2f> ext_miss_where;
     std::vector<uint8_t> ext_miss_radius, ext_miss_small;
     std::vector<XCornerFix> ext_miss_fix;
+    // Per search of ext_search: the square there in the image (the continued step, and the
+    // corner it continues from's step across), NaN where not known.
+    std::vector<std::array<cv::Point2f, 2>> each_side;
     // refine_each and small_ring_fallback for the extension's searches in view v (windows and
     // rings in each_radius, each_small), answered from ext_memo where searched this frame.
     bool ext_search(int v, const cv::Mat& img, const std::vector<cv::Point2f>& where,
@@ -313,6 +316,11 @@ struct Tracker::Impl {
     // last frame and its predicted surface faces that camera at grazing_above_deg to
     // grazing_below_deg.
     std::array<std::vector<uint8_t>, 2> grazing;
+    // Per view and vertex, this frame: its predicted surface faces that camera at
+    // kAffineAboveDeg to kAffineBelowDeg (where the affine search may find it; a corner under an
+    // occluder or past the outline is not looked for so).
+    static constexpr double kAffineAboveDeg = 55.0, kAffineBelowDeg = 80.0;
+    std::array<std::vector<uint8_t>, 2> oblique;
     void predict_facing();
 
     // Grazing angles: the small ring's parameters, and per view and vertex the shortest edge to a
@@ -489,6 +497,72 @@ struct Tracker::Impl {
         }
         return {};
     }
+    // Whether a square (its two sides in the image) is foreshortened enough for the affine
+    // search: narrower than the small ring's bound, or half as wide one way as the other (60 deg
+    // and more), and at most 64 px long.
+    bool oblique_square(const cv::Point2f side[2]) const {
+        const double l0 = cv::norm(side[0]), l1 = cv::norm(side[1]);
+        if (!(l0 > 0 && l1 > 0 && l0 <= 64.0 && l1 <= 64.0))
+            return false;
+        const double cr = std::fabs(double(side[0].x) * side[1].y - double(side[0].y) * side[1].x);
+        const double longer = std::max(l0, l1), narrow = cr / longer;
+        return narrow < double(prm.small_ring_below_px) || longer >= 2.0 * narrow;
+    }
+    // Where neither ring found a corner: the search adapted to the local foreshortening
+    // (refine_xcorners_affine) for each af_idx[q] with its square af_pred[q]; found fixes replace
+    // fix[af_idx[q]].
+    Status affine_search(const cv::Mat& img, std::vector<XCornerFix>& fix) {
+        if (af_idx.empty())
+            return {};
+        if (auto s = refine_xcorners_affine(img, af_pred, kAffineSquarePx, kAffineSearchPx, af_fix,
+                                            prm.xcorner);
+            !s)
+            return s;
+        for (size_t q = 0; q < af_idx.size(); ++q) {
+            if (af_fix[q].found)
+                fix[af_idx[q]] = af_fix[q];
+        }
+        return {};
+    }
+    // The tracked corners' fallback: those turning away (oblique) and not found, the square
+    // from their neighbours' predictions in this frame (a corner lost for a while has offsets
+    // from when it was last seen).
+    Status affine_fallback(int v, const cv::Mat& img) {
+        const MeshTopology& T = *topo;
+        auto& fix = cur.view[size_t(v)].fix;
+        const auto& pp = cur.view[size_t(v)].pred_px;
+        af_idx.clear();
+        af_pred.clear();
+        for (size_t i = 0; i < fix.size(); ++i) {
+            if (fix[i].found || fix[i].reason == XCornerReject::outside_image ||
+                !oblique[size_t(v)][i])
+                continue;
+            cv::Point2f side[2];
+            bool ok = true;
+            for (int a = 0; a < 2 && ok; ++a) {
+                const int32_t f = T.neighbours[i][size_t(a)], b = T.neighbours[i][size_t(a + 2)];
+                const bool hf = f >= 0 && std::isfinite(pp[size_t(f)].x);
+                const bool hb = b >= 0 && std::isfinite(pp[size_t(b)].x);
+                if (hf && hb)
+                    side[a] = 0.5f * (pp[size_t(f)] - pp[size_t(b)]);
+                else if (hf)
+                    side[a] = pp[size_t(f)] - pp[i];
+                else if (hb)
+                    side[a] = pp[i] - pp[size_t(b)];
+                else
+                    ok = false;
+            }
+            if (!ok || !oblique_square(side))
+                continue;
+            af_idx.push_back(i);
+            af_pred.push_back({pp[i], side[0], side[1]});
+        }
+        return affine_search(img, fix);
+    }
+    static constexpr int kAffineSquarePx = 28, kAffineSearchPx = 6;
+    std::vector<size_t> af_idx;
+    std::vector<XCornerAffinePrediction> af_pred;
+    std::vector<XCornerFix> af_fix;
     std::vector<size_t> fb_idx;
     std::vector<cv::Point2f> fb_where;
     std::vector<uint8_t> fb_radius, fb_small;
@@ -922,6 +996,10 @@ void Tracker::Impl::predict_facing() {
     facing[1].assign(n, 1);
     grazing[0].assign(n, 0);
     grazing[1].assign(n, 0);
+    oblique[0].assign(n, 0);
+    oblique[1].assign(n, 0);
+    const double oblique_cos[2] = {std::cos(kAffineAboveDeg * (CV_PI / 180.0)),
+                                   std::cos(kAffineBelowDeg * (CV_PI / 180.0))};
     const bool grazing_on = prm.grazing_above_deg < prm.grazing_below_deg;
     const double grazing_cos[2] = {std::cos(double(prm.grazing_above_deg) * (CV_PI / 180.0)),
                                    std::cos(double(prm.grazing_below_deg) * (CV_PI / 180.0))};
@@ -939,6 +1017,7 @@ void Tracker::Impl::predict_facing() {
             const bool turning_away = dot < grazing_cos[0] * norms && dot > grazing_cos[1] * norms;
             grazing[size_t(v)][i] =
                 grazing_on && turning_away && vt.view[size_t(v)].found[i] ? kGrazing : uint8_t{0};
+            oblique[size_t(v)][i] = dot < oblique_cos[0] * norms && dot > oblique_cos[1] * norms;
         }
     }
 }
@@ -969,6 +1048,9 @@ Status Tracker::Impl::refine(const cv::Mat* img[2], uint64_t frame_index) {
                 [&](size_t i) { return sp[i]; }, 0, &grazing[size_t(v)]);
             !s)
             return s.error();
+        if (prm.affine_search)
+            if (auto s = affine_fallback(v, *img[v]); !s)
+                return s.error();
         retry_view(v, *img[v]);
         if (prm.fault_injection)
             prm.fault_injection(frame_index, v, cur.view[size_t(v)].fix);
@@ -1569,6 +1651,22 @@ bool Tracker::Impl::ext_search(int v, const cv::Mat& img, const std::vector<cv::
             },
             kFaint))
         return false;
+    // Where neither ring found it, the search adapted to the foreshortening, as for the
+    // tracked corners.
+    if (prm.affine_search) {
+        af_idx.clear();
+        af_pred.clear();
+        for (size_t e = 0; e < ext_miss.size(); ++e) {
+            const auto& sd = each_side[ext_miss[e]];
+            if (ext_miss_fix[e].found || ext_miss_fix[e].reason == XCornerReject::outside_image ||
+                !oblique_square(sd.data()))
+                continue;
+            af_idx.push_back(e);
+            af_pred.push_back({ext_miss_where[e], sd[0], sd[1]});
+        }
+        if (!affine_search(img, ext_miss_fix))
+            return false;
+    }
     for (size_t e = 0; e < ext_miss.size(); ++e) {
         out[ext_miss[e]] = ext_miss_fix[e];
         memo.push_back({SearchKey::of(ext_miss_where[e], ext_miss_radius[e], ext_miss_small[e]),
@@ -1669,10 +1767,26 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
         const size_t m = subset ? subset->size() : props.size();
         each_radius.resize(m);
         each_small.resize(m);
+        each_side.resize(m);
         for (size_t q = 0; q < m; ++q) {
             const size_t p = subset ? (*subset)[q] : q;
             const size_t from = props[p].from;
-            const float step = float(cv::norm(where[size_t(v)][p] - vt.view[size_t(v)].px[from]));
+            const cv::Point2f along = where[size_t(v)][p] - vt.view[size_t(v)].px[from];
+            const float step = float(cv::norm(along));
+            // The side across: from's offset to a neighbour least parallel to the step.
+            const auto& wv = vt.view[size_t(v)];
+            cv::Point2f across_px(std::numeric_limits<float>::quiet_NaN(), 0.f);
+            double best = 2;
+            for (int k = 0; k < 4; ++k) {
+                if (!wv.has_nb_offset_px[from][size_t(k)])
+                    continue;
+                const cv::Point2f o = wv.nb_offset_px[from][size_t(k)];
+                const double c =
+                    std::fabs(double(o.dot(along))) / (cv::norm(o) * double(step) + 1e-9);
+                if (c < best)
+                    best = c, across_px = o;
+            }
+            each_side[q] = {along, across_px};
             float side = step;
             const float across = shortest_edge_px(v, from);
             if (across < side)

@@ -1189,4 +1189,189 @@ Status refine_xcorners(const cv::Mat& gray8, const std::vector<cv::Point2f>& pre
     return {};
 }
 
+namespace {
+
+// atan(2^-k) in binary angle units (65536 per turn), k = 0..17.
+constexpr double kAtan[18] = {8192,
+                              4836.0199831693972,
+                              2555.220144205638,
+                              1297.0696428934118,
+                              651.05180444396228,
+                              325.84328228337336,
+                              162.96140075664715,
+                              81.485673059770022,
+                              40.743458200423646,
+                              20.371806811697041,
+                              10.185913119867548,
+                              5.0929577741887586,
+                              2.5464790388763334,
+                              1.2732395384109136,
+                              0.63661977157705019,
+                              0.31830988608497429,
+                              0.15915494307954328,
+                              0.079577471544403658};
+
+// atan2(y, x) as a binary angle in [0, 65536), by CORDIC vectoring: adds, halvings and the table,
+// so it is the same bits on every target (no library maths). Error < 0.2 units.
+uint16_t binary_angle_of(double x, double y) {
+    double a = 0;
+    if (x < 0)  // rotate by a half turn into the right half-plane
+        x = -x, y = -y, a = 32768;
+    double t = 1;
+    for (int k = 0; k < 18; ++k, t *= 0.5) {
+        const double nx = y > 0 ? x + y * t : x - y * t;
+        const double ny = y > 0 ? y - x * t : y + x * t;
+        a += y > 0 ? kAtan[k] : -kAtan[k];
+        x = nx, y = ny;
+    }
+    long q = std::lround(a);
+    q %= 65536;
+    if (q < 0)
+        q += 65536;
+    return static_cast<uint16_t>(q);
+}
+
+// A canonical direction (binary angle) mapped by the columns (u, v) into the image: its unit
+// vector by CORDIC in rotation mode (the same table), mapped, then measured as above.
+uint16_t map_angle(uint16_t canonical, const cv::Point2d& u, const cv::Point2d& v) {
+    double target = double(canonical), x = 1, y = 0;
+    if (target >= 16384 && target < 49152)
+        x = -1, target -= 32768;
+    else if (target >= 49152)
+        target -= 65536;
+    double a = 0, t = 1;
+    for (int k = 0; k < 18; ++k, t *= 0.5) {
+        const bool up = a < target;
+        const double nx = up ? x - y * t : x + y * t;
+        const double ny = up ? y + x * t : y - x * t;
+        a += up ? kAtan[k] : -kAtan[k];
+        x = nx, y = ny;
+    }
+    return binary_angle_of(u.x * x + v.x * y, u.y * x + v.y * y);
+}
+
+}  // namespace
+
+Status refine_xcorners_affine(const cv::Mat& gray8,
+                              const std::vector<XCornerAffinePrediction>& predicted,
+                              int canonical_square_px, int search_radius_px,
+                              std::vector<XCornerFix>& out, const XCornerParams& p) {
+    out.clear();
+    if (Status s = check_image(gray8); !s)
+        return s;
+    if (Status s = validate_xcorner_params(p); !s)
+        return s;
+    if (canonical_square_px < 8 || canonical_square_px > 64)
+        return make_error(Errc::invalid_argument, "xcorner: canonical_square_px must be in 8..64");
+    if (search_radius_px < 0 || search_radius_px > canonical_square_px / 2)
+        return make_error(Errc::invalid_argument,
+                          "xcorner: search_radius_px must be in 0..canonical_square_px/2");
+    out.resize(predicted.size());
+    const int R = search_radius_px + refine_margin(p) + 1;  // patch half-width [canonical px]
+    const int side = 2 * R + 1;
+    thread_local cv::Mat patch;
+    patch.create(side, side, CV_8UC1);
+    thread_local std::vector<cv::Point2f> centre(1);
+    thread_local std::vector<XCornerFix> one;
+    centre[0] = cv::Point2f(float(R), float(R));
+    const int w = gray8.cols, h = gray8.rows;
+    for (size_t i = 0; i < predicted.size(); ++i) {
+        XCornerFix& fix = out[i];
+        fix = XCornerFix{};
+        const XCornerAffinePrediction& pr = predicted[i];
+        fix.corner.position_px = pr.position_px;
+        const cv::Point2d c(pr.position_px), u(pr.square_u_px), v(pr.square_v_px);
+        const double det = u.x * v.y - u.y * v.x;
+        if (!(std::isfinite(c.x) && std::isfinite(c.y) && std::isfinite(det)) ||
+            std::fabs(c.x) > 1e6 || std::fabs(c.y) > 1e6 || std::fabs(det) < 4.0 || c.x < 0 ||
+            c.y < 0 || c.x > w - 1 || c.y > h - 1)
+            continue;  // outside_image
+        // Never shrink a side: the canonical square is at least the longer side (up to 64 px).
+        const double longer = std::sqrt(std::max(u.x * u.x + u.y * u.y, v.x * v.x + v.y * v.y));
+        if (!(longer <= 64.0))
+            continue;  // outside_image
+        const double inv_s = 1.0 / std::max(double(canonical_square_px), std::ceil(longer));
+        // Canonical pixel (col, row) sits at c + (u (col - R) + v (row - R)) / S in the image,
+        // sampled bilinearly in 1/256 px; beyond the image, its nearest pixel.
+        const cv::Point2d du = u * inv_s, dv = v * inv_s;
+        auto sample = [&](double x, double y) {  // bilinear, 1/256 px; the nearest pixel outside
+            const long xq = std::lround(std::clamp(x, 0.0, double(w - 1)) * 256.0);
+            const long yq = std::lround(std::clamp(y, 0.0, double(h - 1)) * 256.0);
+            const int x0 = int(xq >> 8), y0 = int(yq >> 8), fx = int(xq & 255), fy = int(yq & 255);
+            const int x1 = std::min(x0 + 1, w - 1), y1 = std::min(y0 + 1, h - 1);
+            const uint8_t* r0 = gray8.ptr<uint8_t>(y0);
+            const uint8_t* r1 = gray8.ptr<uint8_t>(y1);
+            return (r0[x0] * (256 - fx) + r0[x1] * fx) * (256 - fy) +
+                   (r1[x0] * (256 - fx) + r1[x1] * fx) * fy;  // x65536
+        };
+        // A quick look first: the four squares around an X, 0.3 of a square out along the
+        // diagonals, alternate (most searches here are for corners behind an occluder or the
+        // body, flat or an edge, and the patch costs 40x as many samples).
+        {
+            const cv::Point2d a = (u + v) * 0.3, b = (u - v) * 0.3;
+            const int d = sample(c.x + a.x, c.y + a.y) + sample(c.x - a.x, c.y - a.y) -
+                          sample(c.x + b.x, c.y + b.y) - sample(c.x - b.x, c.y - b.y);
+            if (std::abs(d) < 2 * p.min_sector_contrast * 65536) {
+                fix.reason = XCornerReject::low_response;
+                continue;
+            }
+        }
+        // In 1/65536 px, stepped along each row in integers (the rows' starts from doubles).
+        const int64_t sux = std::llround(du.x * 65536.0), suy = std::llround(du.y * 65536.0);
+        const int64_t xmax = int64_t(w - 1) << 16, ymax = int64_t(h - 1) << 16;
+        for (int row = 0; row < side; ++row) {
+            uint8_t* dst = patch.ptr<uint8_t>(row);
+            int64_t xq = std::llround((c.x - du.x * R + dv.x * (row - R)) * 65536.0);
+            int64_t yq = std::llround((c.y - du.y * R + dv.y * (row - R)) * 65536.0);
+            for (int col = 0; col < side; ++col, xq += sux, yq += suy) {
+                const int64_t xc = std::clamp<int64_t>(xq, 0, xmax);
+                const int64_t yc = std::clamp<int64_t>(yq, 0, ymax);
+                const int x0 = int(xc >> 16), y0 = int(yc >> 16);
+                const int fx = int((xc >> 8) & 255), fy = int((yc >> 8) & 255);
+                const int x1 = std::min(x0 + 1, w - 1), y1 = std::min(y0 + 1, h - 1);
+                const uint8_t* r0 = gray8.ptr<uint8_t>(y0);
+                const uint8_t* r1 = gray8.ptr<uint8_t>(y1);
+                const int top = r0[x0] * (256 - fx) + r0[x1] * fx;
+                const int bot = r1[x0] * (256 - fx) + r1[x1] * fx;
+                dst[col] = uint8_t((top * (256 - fy) + bot * fy + 32768) >> 16);
+            }
+        }
+        if (Status s = refine_xcorners(patch, centre, search_radius_px, one, p); !s)
+            return s;
+        const XCornerFix& f = one[0];
+        fix.reason = f.reason;
+        fix.corner.response = f.corner.response;
+        const double qx = double(f.corner.x_q8) / kXCornerPosScale - R;
+        const double qy = double(f.corner.y_q8) / kXCornerPosScale - R;
+        const double ix = c.x + du.x * qx + dv.x * qy, iy = c.y + du.y * qx + dv.y * qy;
+        fix.corner.x_q8 = int32_t(std::lround(ix * kXCornerPosScale));
+        fix.corner.y_q8 = int32_t(std::lround(iy * kXCornerPosScale));
+        fix.corner.position_px = cv::Point2f(float(fix.corner.x_q8) / kXCornerPosScale,
+                                             float(fix.corner.y_q8) / kXCornerPosScale);
+        if (!f.found)
+            continue;
+        fix.found = true;
+        fix.corner.contrast = f.corner.contrast;
+        // The edge lines and the bright bisector, as the image has them.
+        uint16_t a0 = uint16_t(map_angle(f.corner.axis_angle[0], u, v) % 32768);
+        uint16_t a1 = uint16_t(map_angle(f.corner.axis_angle[1], u, v) % 32768);
+        if (a1 < a0)
+            std::swap(a0, a1);
+        fix.corner.axis_angle[0] = a0, fix.corner.axis_angle[1] = a1;
+        // The bisectors of the image's two lines: (a0 + a1) / 2 and a quarter turn off. The
+        // bright one lies in the sector the mapped canonical bisector lies in.
+        const uint16_t mid = uint16_t((int(a0) + int(a1)) / 2);
+        const uint16_t bright = map_angle(f.corner.bright_angle, u, v) % 32768;
+        const bool inside = bright > a0 && bright < a1;  // between the lines, not across 0
+        fix.corner.bright_angle = inside ? mid : uint16_t((mid + 16384) % 32768);
+        fix.corner.polarity = int8_t(fix.corner.bright_angle < 16384 ? 1 : -1);
+        if (ix < p.ring_radius_px || iy < p.ring_radius_px || ix > w - 1 - p.ring_radius_px ||
+            iy > h - 1 - p.ring_radius_px) {
+            fix.found = false;
+            fix.reason = XCornerReject::outside_image;
+        }
+    }
+    return {};
+}
+
 }  // namespace skincap::core

@@ -21,6 +21,7 @@
 #include "skincap/core/sim/scene.hpp"
 #include "skincap/core/sim/scoring.hpp"
 #include "skincap/core/track/rest_model.hpp"
+#include "skincap/core/track/xcorner.hpp"
 
 namespace skincap::core {
 namespace {
@@ -337,6 +338,101 @@ TEST(Tracker, CornerFoundAgainNearItsOneViewEstimateIsMeasured) {
     EXPECT_EQ(r.score.identity_errors, 0u);
     EXPECT_GE(b[4].worst, 0.98);
     EXPECT_GE(b[1].worst, 0.98);
+}
+
+// On a shaded, curved sleeve at 65-75 deg (stress seed 3: 18 mm squares at 1.28 m, light falling
+// off, noise 3.7 grey levels), predictions at the corners' true projections and the squares from
+// their neighbours': the rings as the tracker picks them (radius 3 under 10 px) find few at 70-75
+// deg, the affine search most. Measured over six frames, both views: 70-75 deg, 78 corner-views,
+// rings 1.3 %, affine 61.5 %; 65-70 deg, 34, rings 38.2 %, affine 70.6 %; 2D RMSE 0.223 px.
+TEST(Tracker, AffineSearchFindsGrazingCornersAtTheirTrueProjections) {
+    SceneConfig cfg;
+    cfg.scenario = Scenario::stress;
+    cfg.seed = 3;
+    auto scene = SuitScene::create(cfg);
+    ASSERT_TRUE(scene.ok());
+    const XCornerParams p5, p3 = xcorner_params_for_ring_radius(3);
+    int n[2] = {0, 0}, plain[2] = {0, 0}, affine[2] = {0, 0};  // 65-70, 70-75 deg
+    double sum2 = 0;
+    cv::Mat img;
+    for (int f = 0; f < 120; f += 20) {
+        const int64_t t = int64_t(f) * 1'000'000'000LL / 60;
+        const auto gt = scene->ground_truth(t);
+        std::map<std::pair<int, int>, size_t> at;
+        std::vector<cv::Point3d> X;
+        for (size_t i = 0; i < gt.size(); ++i)
+            at[{gt[i].u, gt[i].v}] = i, X.push_back(gt[i].pos_mm);
+        for (int v = 0; v < 2; ++v) {
+            scene->render(v, t, uint64_t(f), img);
+            std::vector<cv::Point2d> P;
+            project_points(scene->calibration(), v, X, P);
+            for (size_t i = 0; i < gt.size(); ++i) {
+                const auto& g = gt[i];
+                const double a = std::max(g.angle_deg[0], g.angle_deg[1]);
+                if (!(g.seen[0] && g.seen[1] && a > 65 && a <= 75))
+                    continue;
+                auto nb = [&](int du, int dv) {
+                    const auto it = at.find({g.u + du, g.v + dv});
+                    return it == at.end() ? -1 : int(it->second);
+                };
+                const int u0 = nb(-1, 0), u1 = nb(1, 0), v0 = nb(0, -1), v1 = nb(0, 1);
+                if (u0 < 0 || u1 < 0 || v0 < 0 || v1 < 0)
+                    continue;
+                const cv::Point2f su((P[size_t(u1)] - P[size_t(u0)]) * 0.5);
+                const cv::Point2f sv((P[size_t(v1)] - P[size_t(v0)]) * 0.5);
+                const double cr = std::fabs(double(su.x) * sv.y - double(su.y) * sv.x);
+                const double narrow = cr / std::max(cv::norm(su), cv::norm(sv));
+                const cv::Point2f q(P[i]);
+                std::vector<XCornerFix> fp, fa;
+                ASSERT_TRUE(refine_xcorners(img, {q}, 2, fp, narrow < 10 ? p3 : p5).ok());
+                ASSERT_TRUE(refine_xcorners_affine(img, {{q, su, sv}}, 28, 6, fa).ok());
+                const int b = a > 70 ? 1 : 0;
+                ++n[b];
+                plain[b] +=
+                    fp[0].found && cv::norm(cv::Point2d(fp[0].corner.position_px) - P[i]) < 1;
+                if (fa[0].found) {
+                    const double e = cv::norm(cv::Point2d(fa[0].corner.position_px) - P[i]);
+                    affine[b] += e < 1;
+                    if (e < 1)
+                        sum2 += e * e;
+                }
+            }
+        }
+    }
+    const double rmse = std::sqrt(sum2 / std::max(1, affine[0] + affine[1]));
+    std::printf(
+        "65-70 deg: %d, rings %.3f, affine %.3f; 70-75 deg: %d, rings %.3f, affine %.3f; "
+        "affine 2D RMSE %.3f px\n",
+        n[0], double(plain[0]) / n[0], double(affine[0]) / n[0], n[1], double(plain[1]) / n[1],
+        double(affine[1]) / n[1], rmse);
+    ASSERT_GE(n[1], 50);
+    EXPECT_GE(double(affine[1]) / n[1], 0.5);
+    EXPECT_GE(affine[1] - plain[1], n[1] / 3);
+    EXPECT_GE(affine[0], plain[0]);
+    EXPECT_LE(rmse, 0.5);
+}
+
+// Corners at 70-75 deg, whose squares the image squeezes to 4-9 px one way: the search adapted to
+// the local foreshortening (TrackerParams::affine_search, off by default) finds those the rings
+// miss. Stress seed 7 (15.9 mm squares at 1.07 m), 45 frames: 33.2 % reported at 70-75 deg
+// without it, 60.5 % with it; state-0 RMSE there 0.297 and 0.309 mm.
+TEST(Tracker, SqueezedCornersAreFoundByTheAffineSearch) {
+    TrackerParams on;
+    on.affine_search = true;
+    const TrackRun r0 = track_scenario(Scenario::stress, 45, 7);
+    const TrackRun r1 = track_scenario(Scenario::stress, 45, 7, on);
+    const auto &b0 = r0.score.by_angle, &b1 = r1.score.by_angle;
+    std::printf(
+        "stress seed 7, 45 frames: 70-75 %.4f -> %.4f, 60-70 %.4f -> %.4f, state-0 RMSE "
+        "70-75 %.4f -> %.4f mm\n",
+        b0[3].mean_share(), b1[3].mean_share(), b0[2].mean_share(), b1[2].mean_share(),
+        b0[3].rmse_mm(), b1[3].rmse_mm());
+    EXPECT_EQ(r1.score.identity_errors, 0u);
+    EXPECT_GE(b1[3].mean_share(), 0.5);
+    EXPECT_GE(b1[3].mean_share(), b0[3].mean_share() + 0.15);
+    EXPECT_GE(b1[2].mean_share(), b0[2].mean_share());
+    EXPECT_LE(b1[3].rmse_mm(), 0.4);
+    EXPECT_GE(b1[4].worst, b0[4].worst);
 }
 
 // The frame after the rest pose has no velocity yet: seed 13's arm moves about 4 px then, beyond

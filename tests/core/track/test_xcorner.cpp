@@ -503,6 +503,153 @@ TEST(XCorner, GoldenDigestForeshortened) {
 }
 
 // ---------------------------------------------------------------------------------------------
+// The search adapted to the local foreshortening (refine_xcorners_affine).
+
+// The image vectors of one square of b along u and v at board point (i, j).
+XCornerAffinePrediction affine_prediction(const Board& b, int i, int j, cv::Point2f off) {
+    const cv::Point2d o = apply(b.H, i, j);
+    return {cv::Point2f(o) + off, cv::Point2f(apply(b.H, i + 1, j) - o),
+            cv::Point2f(apply(b.H, i, j + 1) - o)};
+}
+
+// Mapped back, a fix has the image's edge lines (the board's u and v directions, within 3 deg),
+// and the plain search's polarity and bright bisector (within 22 deg: radius 3's sectors are
+// coarse) where both find the corner: 9 x 24 px squares at three turns in the image. Position
+// within 0.1 px RMSE. (On such boards, evenly lit and flat, the small ring finds the squeezed
+// corners too: where the affine search finds what the rings miss is on a curved, shaded sleeve,
+// Tracker.AffineSearchFindsGrazingCornersAtTheirTrueProjections.)
+TEST(XCornerAffine, AnglesPolarityAndPositionAreTheImages) {
+    const cv::Size size(320, 240);
+    auto angle_of = [](cv::Point2f d) {  // line direction, [0, 32768)
+        double a = std::atan2(double(d.y), double(d.x)) * 65536.0 / (2 * CV_PI);
+        while (a < 0)
+            a += 32768;
+        while (a >= 32768)
+            a -= 32768;
+        return int(a);
+    };
+    auto diff = [](int a, int c) {
+        const int d = std::abs(a - c) % 32768;
+        return std::min(d, 32768 - d);
+    };
+    for (const double rot : {20.0, 75.0, 130.0}) {
+        const Board b = foreshortened_board(size, 9, 24, rot, 0.3, -0.2);
+        const cv::Mat img = finish(render_board(size, b, 8), 0.7, 1, 3);
+        const Truth t = interior_corners(b, size, 30);
+        std::vector<XCornerAffinePrediction> pa;
+        std::vector<cv::Point2f> pp;
+        for (size_t k = 0; k < t.corners.size(); ++k) {
+            pa.push_back(affine_prediction(b, t.ij[k].x, t.ij[k].y, {0.4f, -0.3f}));
+            pp.push_back(pa.back().position_px);
+        }
+        std::vector<XCornerFix> fa, fp;
+        ASSERT_TRUE(refine_xcorners_affine(img, pa, 28, 6, fa).ok());
+        ASSERT_TRUE(refine_xcorners(img, pp, 2, fp, xcorner_params_for_ring_radius(3)).ok());
+        int both = 0, na = 0;
+        double sum2 = 0;
+        for (size_t k = 0; k < fa.size(); ++k) {
+            if (!fa[k].found)
+                continue;
+            ++na;
+            const XCorner& a = fa[k].corner;
+            const double e = cv::norm(cv::Point2d(a.position_px) - t.corners[k]);
+            sum2 += e * e;
+            EXPECT_EQ(a.x_q8, std::lround(double(a.position_px.x) * kXCornerPosScale));
+            int lu = angle_of(pa[k].square_u_px), lv = angle_of(pa[k].square_v_px);
+            if (lu > lv)
+                std::swap(lu, lv);
+            EXPECT_LT(diff(a.axis_angle[0], lu), 546) << "rot " << rot << " " << t.ij[k];
+            EXPECT_LT(diff(a.axis_angle[1], lv), 546) << "rot " << rot << " " << t.ij[k];
+            if (!fp[k].found)
+                continue;
+            ++both;
+            const XCorner& c = fp[k].corner;
+            EXPECT_EQ(a.polarity, c.polarity) << "rot " << rot << " corner " << t.ij[k];
+            EXPECT_LT(diff(a.bright_angle, c.bright_angle), 4096) << "rot " << rot;
+        }
+        std::printf("rot %.0f: %zu corners, affine %d (rmse %.4f px), both %d\n", rot, fa.size(),
+                    na, std::sqrt(sum2 / std::max(1, na)), both);
+        EXPECT_GE(na, int(0.95 * double(fa.size()))) << "rot " << rot;
+        EXPECT_GE(both, int(0.8 * double(fa.size()))) << "rot " << rot;
+        EXPECT_LT(std::sqrt(sum2 / std::max(1, na)), 0.1) << "rot " << rot;
+    }
+}
+
+TEST(XCornerAffine, RejectsBadInput) {
+    const cv::Size size(320, 240);
+    const Board b = foreshortened_board(size, 9, 24, 20, 0.3, -0.2);
+    const cv::Mat img = finish(render_board(size, b, 8), 0.7, 1, 3);
+    const XCornerAffinePrediction ok = affine_prediction(b, b.nx / 2, b.ny / 2, {0.f, 0.f});
+    std::vector<XCornerFix> f;
+    EXPECT_FALSE(refine_xcorners_affine(img, {ok}, 7, 3, f).ok());  // canonical square 8..64
+    EXPECT_FALSE(refine_xcorners_affine(img, {ok}, 65, 3, f).ok());
+    EXPECT_FALSE(refine_xcorners_affine(img, {ok}, 28, 15, f).ok());  // search within half of it
+    EXPECT_FALSE(refine_xcorners_affine(img, {ok}, 28, -1, f).ok());
+    EXPECT_FALSE(refine_xcorners_affine(cv::Mat(), {ok}, 28, 6, f).ok());
+    EXPECT_FALSE(refine_xcorners_affine(cv::Mat(10, 10, CV_16UC1), {ok}, 28, 6, f).ok());
+    XCornerParams bad;
+    bad.ring_radius_px = 4;
+    EXPECT_FALSE(refine_xcorners_affine(img, {ok}, 28, 6, f, bad).ok());
+    // Not found: NaN, off the image, parallel sides, a side longer than 64 px, a flat image.
+    const float nan = std::nanf("");
+    const std::vector<XCornerAffinePrediction> bad_pred = {
+        {{nan, 10.f}, ok.square_u_px, ok.square_v_px},
+        {{-5.f, 10.f}, ok.square_u_px, ok.square_v_px},
+        {ok.position_px, ok.square_u_px, 2.f * ok.square_u_px},
+        {ok.position_px, ok.square_u_px, {0.f, nan}},
+        {ok.position_px, ok.square_u_px, {70.f, 0.f}},
+        ok};
+    ASSERT_TRUE(refine_xcorners_affine(img, bad_pred, 28, 6, f).ok());
+    ASSERT_EQ(f.size(), bad_pred.size());
+    for (size_t k = 0; k + 1 < bad_pred.size(); ++k) {
+        EXPECT_FALSE(f[k].found) << k;
+        EXPECT_EQ(f[k].reason, XCornerReject::outside_image) << k;
+    }
+    EXPECT_TRUE(f.back().found);
+    const cv::Mat flat(240, 320, CV_8UC1, cv::Scalar(128));
+    ASSERT_TRUE(refine_xcorners_affine(flat, {ok}, 28, 6, f).ok());
+    EXPECT_FALSE(f[0].found);
+    EXPECT_EQ(f[0].reason, XCornerReject::low_response);
+}
+
+// The same bytes on x86-64 and aarch64 (integer resampling, CORDIC angles, IEEE + - * / only):
+// the foreshortened golden input (9 x 24 px squares), predictions at the ring-5 detections moved
+// by up to +-2 px, the squares from the board's integer map.
+TEST(XCornerAffine, GoldenDigestBitIdentical) {
+    const cv::Mat img = golden_foreshortened_input();
+    std::vector<XCorner> det;
+    ASSERT_TRUE(detect_xcorners(img, XCornerParams{}, det).ok());
+    // Board (u, v) per 1/8 px, in 1/2^20 squares (golden_foreshortened_input): its inverse's
+    // columns, times 8 / 2^20, are the image vectors of one square.
+    const double au = 12612, bu = 7282, av = -2731, bv = 4730, k = 8.0 / 1048576.0;
+    const double det_j = (au * bv - bu * av) * k * k;
+    const cv::Point2f su(float(bv * k / det_j), float(-av * k / det_j));
+    const cv::Point2f sv(float(-bu * k / det_j), float(au * k / det_j));
+    std::vector<XCornerAffinePrediction> pred;
+    uint64_t s = 17;
+    for (const XCorner& c : det) {
+        const float dx = static_cast<float>(static_cast<int>(splitmix64(s) % 33) - 16) / 8.f;
+        const float dy = static_cast<float>(static_cast<int>(splitmix64(s) % 33) - 16) / 8.f;
+        pred.push_back({c.position_px + cv::Point2f(dx, dy), su, sv});
+    }
+    pred.push_back({{20.f, 20.f}, su, sv});
+    std::vector<XCornerFix> fix;
+    ASSERT_TRUE(refine_xcorners_affine(img, pred, 28, 6, fix).ok());
+    uint64_t h = fnv1a(kFnvBasis, static_cast<uint32_t>(fix.size()));
+    int found = 0;
+    for (const XCornerFix& f : fix) {
+        found += f.found ? 1 : 0;
+        h = fnv1a(h, static_cast<uint8_t>(f.found));
+        h = fnv1a(h, static_cast<uint8_t>(f.reason));
+        h = digest(h, f.corner);
+    }
+    std::printf("golden affine: %d of %zu found %016llx\n", found, fix.size(),
+                static_cast<unsigned long long>(h));
+    EXPECT_GE(found, int(det.size()) * 9 / 10);
+    EXPECT_EQ(h, 0xd015bd728fb13269ull);
+}
+
+// ---------------------------------------------------------------------------------------------
 // The small ring (radius 3, for squares foreshortened to under 10 px across; accuracy on such
 // squares in test_xcorner_heavy.cpp).
 

@@ -73,6 +73,20 @@ struct TrackerParams {
     // (an identity error; the seam scenario). Equal: never.
     float grazing_above_deg = 45.0f;
     float grazing_below_deg = 70.0f;
+    // Grazing angles, where neither ring found a corner whose square the image squeezes (half as
+    // wide one way as the other, or under small_ring_below_px): the search adapted to the local
+    // foreshortening (refine_xcorners_affine), the square from the lattice around it, for a
+    // tracked corner whose predicted surface faces that view at 55-80 deg and for a corner the
+    // extension looks for. At 70-75 deg, at the true projections on stress seed 3, the rings find
+    // 1.3 % of the corners and the affine search 61.5 % (Tracker test
+    // AffineSearchFindsGrazingCornersAtTheirTrueProjections). Off by default: on stress seeds
+    // 1-24 it takes the share reported at 70-75 deg from 62.6 to 66.7 % (seed 7: 31.5 -> 47.2 %),
+    // but the corners it adds are less precise than state 0's target there (seed 2's state-0 RMSE
+    // at 70-75 deg 0.41 -> 0.51 mm; 60-75 deg over 0.3 mm on one more seed of 1-24), seed 18 gets
+    // a row of one-view estimates 9-12 mm off for a frame, and on the seam scenario, dropping its
+    // one-view fixes (to avoid those estimates) cost an identity error; and it costs about a
+    // third more per frame (bench_tracker's *Affine lines: most of it the extension's searches).
+    bool affine_search = false;
     // The extension's X-corner searches (a corner joining the lattice, or found again next to
     // it) take peaks down to this response instead of xcorner.min_response (5 x ChESS R). A row
     // that turns away from the cameras turns away from the light too: its squares beyond the

@@ -185,6 +185,29 @@ Status refine_xcorners(const cv::Mat& gray8, const std::vector<cv::Point2f>& pre
                        int search_radius_px, std::vector<XCornerFix>& out,
                        const XCornerParams& params = XCornerParams{});
 
+// A prediction whose squares the image squeezes (a corner turning away): where it is, and the
+// image vectors of one square of the lattice along u and along v there (from its neighbours).
+struct XCornerAffinePrediction {
+    cv::Point2f position_px;
+    cv::Point2f square_u_px;
+    cv::Point2f square_v_px;
+};
+
+// Refinement adapted to the local foreshortening: the neighbourhood of each prediction is
+// resampled (bilinear, in 1/256 px, integer) so that the lattice's square there is
+// canonical_square_px wide along both of its sides, searched within +-search_radius_px of that
+// canonical grid and refined there as by refine_xcorners, and mapped back (position, the edge
+// lines, the bright bisector and polarity in the image). Point symmetry survives the affine map,
+// and at 60-75 deg the canonical X has four sectors as wide as the ring expects where the image's
+// are 4-7 px across. Used only where the square is narrower than the canonical one along both
+// sides (the map enlarges; it does not alias). A prediction with a degenerate or non-finite map,
+// or outside the image, is not found (outside_image).
+Status refine_xcorners_affine(const cv::Mat& gray8,
+                              const std::vector<XCornerAffinePrediction>& predicted,
+                              int canonical_square_px, int search_radius_px,
+                              std::vector<XCornerFix>& out,
+                              const XCornerParams& params = XCornerParams{});
+
 // The dense response (CV_16SC1, same size; 0 within ring_radius_px + 1 of the border; ring radius
 // 3, 5 or 10). For tests and pictures; detection does not build it.
 Status xcorner_response_map(const cv::Mat& gray8, int ring_radius_px, cv::Mat& response16s);
