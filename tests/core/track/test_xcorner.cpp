@@ -368,6 +368,19 @@ uint64_t digest(uint64_t h, const XCorner& c) {
     return fnv1a(h, c.polarity);
 }
 
+// The fixes' digest (found, reason, the corner), and how many were found.
+uint64_t digest_fixes(const std::vector<XCornerFix>& fix, int& found) {
+    uint64_t h = fnv1a(kFnvBasis, static_cast<uint32_t>(fix.size()));
+    found = 0;
+    for (const XCornerFix& f : fix) {
+        found += f.found ? 1 : 0;
+        h = fnv1a(h, static_cast<uint8_t>(f.found));
+        h = fnv1a(h, static_cast<uint8_t>(f.reason));
+        h = digest(h, f.corner);
+    }
+    return h;
+}
+
 TEST(XCorner, GoldenDigestBitIdentical) {
     const cv::Mat img = golden_input();
     uint64_t h_in = kFnvBasis;
@@ -392,14 +405,8 @@ TEST(XCorner, GoldenDigestBitIdentical) {
     pred.emplace_back(300.f, 220.f);
     std::vector<XCornerFix> fix;
     ASSERT_TRUE(refine_xcorners(img, pred, 4, fix).ok());
-    uint64_t h_fix = fnv1a(kFnvBasis, static_cast<uint32_t>(fix.size()));
     int found = 0;
-    for (const XCornerFix& f : fix) {
-        found += f.found ? 1 : 0;
-        h_fix = fnv1a(h_fix, static_cast<uint8_t>(f.found));
-        h_fix = fnv1a(h_fix, static_cast<uint8_t>(f.reason));
-        h_fix = digest(h_fix, f.corner);
-    }
+    const uint64_t h_fix = digest_fixes(fix, found);
     std::printf("golden: input %016llx, %zu detections %016llx, %d of %zu refined %016llx\n",
                 static_cast<unsigned long long>(h_in), det.size(),
                 static_cast<unsigned long long>(h_det), found, fix.size(),
@@ -463,13 +470,7 @@ GoldenRun golden_run(const cv::Mat& img, const XCornerParams& p) {
     pred.emplace_back(300.f, 220.f);
     std::vector<XCornerFix> fix;
     EXPECT_TRUE(refine_xcorners(img, pred, 3, fix, p).ok());
-    g.h_fix = fnv1a(kFnvBasis, static_cast<uint32_t>(fix.size()));
-    for (const XCornerFix& f : fix) {
-        g.refined += f.found ? 1 : 0;
-        g.h_fix = fnv1a(g.h_fix, static_cast<uint8_t>(f.found));
-        g.h_fix = fnv1a(g.h_fix, static_cast<uint8_t>(f.reason));
-        g.h_fix = digest(g.h_fix, f.corner);
-    }
+    g.h_fix = digest_fixes(fix, g.refined);
     return g;
 }
 
@@ -635,14 +636,8 @@ TEST(XCornerAffine, GoldenDigestBitIdentical) {
     pred.push_back({{20.f, 20.f}, su, sv});
     std::vector<XCornerFix> fix;
     ASSERT_TRUE(refine_xcorners_affine(img, pred, 28, 6, fix).ok());
-    uint64_t h = fnv1a(kFnvBasis, static_cast<uint32_t>(fix.size()));
     int found = 0;
-    for (const XCornerFix& f : fix) {
-        found += f.found ? 1 : 0;
-        h = fnv1a(h, static_cast<uint8_t>(f.found));
-        h = fnv1a(h, static_cast<uint8_t>(f.reason));
-        h = digest(h, f.corner);
-    }
+    const uint64_t h = digest_fixes(fix, found);
     std::printf("golden affine: %d of %zu found %016llx\n", found, fix.size(),
                 static_cast<unsigned long long>(h));
     EXPECT_GE(found, int(det.size()) * 9 / 10);
