@@ -1017,7 +1017,8 @@ void Tracker::Impl::predict_facing() {
             const bool turning_away = dot < grazing_cos[0] * norms && dot > grazing_cos[1] * norms;
             grazing[size_t(v)][i] =
                 grazing_on && turning_away && vt.view[size_t(v)].found[i] ? kGrazing : uint8_t{0};
-            oblique[size_t(v)][i] = dot < oblique_cos[0] * norms && dot > oblique_cos[1] * norms;
+            oblique[size_t(v)][i] =
+                prm.affine_search && dot < oblique_cos[0] * norms && dot > oblique_cos[1] * norms;
         }
     }
 }
@@ -1773,11 +1774,12 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
             const size_t from = props[p].from;
             const cv::Point2f along = where[size_t(v)][p] - vt.view[size_t(v)].px[from];
             const float step = float(cv::norm(along));
-            // The side across: from's offset to a neighbour least parallel to the step.
-            const auto& wv = vt.view[size_t(v)];
+            // The side across (for the affine search): from's offset to a neighbour least
+            // parallel to the step.
             cv::Point2f across_px(std::numeric_limits<float>::quiet_NaN(), 0.f);
+            const auto& wv = vt.view[size_t(v)];
             double best = 2;
-            for (int k = 0; k < 4; ++k) {
+            for (int k = 0; k < 4 && prm.affine_search; ++k) {
                 if (!wv.has_nb_offset_px[from][size_t(k)])
                     continue;
                 const cv::Point2f o = wv.nb_offset_px[from][size_t(k)];
