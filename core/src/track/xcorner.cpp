@@ -1231,6 +1231,16 @@ uint16_t binary_angle_of(double x, double y) {
     return static_cast<uint16_t>(q);
 }
 
+// Bilinear interpolation of gray8 at pixel (x0, y0) plus (fx, fy) / 256, times 65536 (unrounded);
+// (x0, y0) inside the image, its right and lower neighbours clamped to it.
+int bilinear_x65536(const cv::Mat& gray8, int x0, int y0, int fx, int fy) {
+    const int x1 = std::min(x0 + 1, gray8.cols - 1), y1 = std::min(y0 + 1, gray8.rows - 1);
+    const uint8_t* r0 = gray8.ptr<uint8_t>(y0);
+    const uint8_t* r1 = gray8.ptr<uint8_t>(y1);
+    return (r0[x0] * (256 - fx) + r0[x1] * fx) * (256 - fy) +
+           (r1[x0] * (256 - fx) + r1[x1] * fx) * fy;
+}
+
 // A canonical direction (binary angle) mapped by the columns (u, v) into the image: its unit
 // vector by CORDIC in rotation mode (the same table), mapped, then measured as above.
 uint16_t map_angle(uint16_t canonical, const cv::Point2d& u, const cv::Point2d& v) {
@@ -1292,17 +1302,12 @@ Status refine_xcorners_affine(const cv::Mat& gray8,
             continue;  // outside_image
         const double inv_s = 1.0 / std::max(double(canonical_square_px), std::ceil(longer));
         // Canonical pixel (col, row) sits at c + (u (col - R) + v (row - R)) / S in the image,
-        // sampled bilinearly in 1/256 px; beyond the image, its nearest pixel.
+        // sampled bilinearly (weights in 1/256); beyond the image, its nearest pixel.
         const cv::Point2d du = u * inv_s, dv = v * inv_s;
         auto sample = [&](double x, double y) {  // bilinear, 1/256 px; the nearest pixel outside
             const long xq = std::lround(std::clamp(x, 0.0, double(w - 1)) * 256.0);
             const long yq = std::lround(std::clamp(y, 0.0, double(h - 1)) * 256.0);
-            const int x0 = int(xq >> 8), y0 = int(yq >> 8), fx = int(xq & 255), fy = int(yq & 255);
-            const int x1 = std::min(x0 + 1, w - 1), y1 = std::min(y0 + 1, h - 1);
-            const uint8_t* r0 = gray8.ptr<uint8_t>(y0);
-            const uint8_t* r1 = gray8.ptr<uint8_t>(y1);
-            return (r0[x0] * (256 - fx) + r0[x1] * fx) * (256 - fy) +
-                   (r1[x0] * (256 - fx) + r1[x1] * fx) * fy;  // x65536
+            return bilinear_x65536(gray8, int(xq >> 8), int(yq >> 8), int(xq & 255), int(yq & 255));
         };
         // A quick look first: the four squares around an X, 0.3 of a square out along the
         // diagonals, alternate (most searches here are for corners behind an occluder or the
@@ -1326,14 +1331,9 @@ Status refine_xcorners_affine(const cv::Mat& gray8,
             for (int col = 0; col < side; ++col, xq += sux, yq += suy) {
                 const int64_t xc = std::clamp<int64_t>(xq, 0, xmax);
                 const int64_t yc = std::clamp<int64_t>(yq, 0, ymax);
-                const int x0 = int(xc >> 16), y0 = int(yc >> 16);
-                const int fx = int((xc >> 8) & 255), fy = int((yc >> 8) & 255);
-                const int x1 = std::min(x0 + 1, w - 1), y1 = std::min(y0 + 1, h - 1);
-                const uint8_t* r0 = gray8.ptr<uint8_t>(y0);
-                const uint8_t* r1 = gray8.ptr<uint8_t>(y1);
-                const int top = r0[x0] * (256 - fx) + r0[x1] * fx;
-                const int bot = r1[x0] * (256 - fx) + r1[x1] * fx;
-                dst[col] = uint8_t((top * (256 - fy) + bot * fy + 32768) >> 16);
+                const int v = bilinear_x65536(gray8, int(xc >> 16), int(yc >> 16),
+                                              int((xc >> 8) & 255), int((yc >> 8) & 255));
+                dst[col] = uint8_t((v + 32768) >> 16);
             }
         }
         if (Status s = refine_xcorners(patch, centre, search_radius_px, one, p); !s)
