@@ -39,6 +39,8 @@ F = r"([-+0-9.eE]+|nan|inf)"
 BANDS = [("<=45", "≤45°"), ("45-60", "45–60°"), ("60-70", "60–70°"), ("70-75", "70–75°"),
          ("<=60", "≤60°")]
 
+EMPTY = "none"
+
 def num(x):
     try:
         return float(x)
@@ -80,6 +82,12 @@ for seed in range(first, last + 1):
     for b, _ in BANDS:
         m = re.search(rf"^angle {re.escape(b)}: visible (\d+) reported {F} worst {F} rmse_mm {F}", t, re.M)
         r[b] = (pct(num(m.group(2))), pct(num(m.group(3))), num(m.group(4))) if m else (None, None, None)
+        # The state-0 share; with none in state 0 (all at reduced precision, state 1) the band has
+        # no state-0 RMSE: EMPTY, shown as "none", neither met nor missed.
+        m = re.search(rf"^angle {re.escape(b)}: visible (\d+) .* state0 {F}", t, re.M)
+        r[b + " s0"] = pct(num(m.group(2))) if m else None
+        if m and int(m.group(1)) > 0 and num(m.group(2)) == 0:
+            r[b] = (r[b][0], r[b][1], EMPTY)
         m = re.search(rf"^angle {re.escape(b)}: .* whole_x {F} reported_of_whole_x {F}", t, re.M)
         r[b + " x"] = (pct(num(m.group(1))), pct(num(m.group(2)))) if m else (None, None)
     m = re.search(rf"^join delay: corners (\d+) mean {F} max (\d+) never (\d+)", t, re.M)
@@ -91,12 +99,15 @@ for seed in range(first, last + 1):
     rows.append(r)
 
 def f(v, fmt):
+    if v is EMPTY:
+        return EMPTY
     return "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, fmt)
 
 cols = ["seed", "square [mm]", "k1 L / R", "res", "blur [px]", "noise", "dist [m]",
         "≤60° mean", "≤60° worst", "45–60° mean", "60–70° mean", "70–75° mean",
         "join delay mean [frames]", "identity errors", "state-0 RMSE ≤60° [mm]",
         "60–70° [mm]", "70–75° [mm]", "state-0 RMSE all [mm]",
+        "state-0 share ≤60° / 60–70° / 70–75°",
         "60–70° whole X / reported of those", "70–75° whole X / reported of those"]
 print(f"stress scenario, seeds {first}..{last}, {frames} frames each; shares in % of the visible corners")
 print("(whole X: the share of them whose four squares reach 8 px from the corner in both images, "
@@ -113,12 +124,13 @@ for r in rows:
              f(r["60-70"][0], ".2f"), f(r["70-75"][0], ".2f"),
              f(r["join"], ".2f"), f(r["ident"], "d"), f(r["<=60"][2], ".4f"),
              f(r["60-70"][2], ".4f"), f(r["70-75"][2], ".4f"), f(r["rmse"], ".4f"),
+             " / ".join(f(r[b + " s0"], ".1f") for b in ("<=60", "60-70", "70-75")),
              f"{f(r['60-70 x'][0], '.1f')} / {f(r['60-70 x'][1], '.1f')}",
              f"{f(r['70-75 x'][0], '.1f')} / {f(r['70-75 x'][1], '.1f')}"]
     print("| " + " | ".join(cells) + " |")
 
 def agg(vals, worst, fmt, worst_fmt=None):
-    v = [x for x in vals if x is not None and not math.isnan(x)]
+    v = [x for x in vals if x is not None and x is not EMPTY and not math.isnan(x)]
     if not v:
         return "n/a"
     return f"{format(worst(v), worst_fmt or fmt)} / {format(sum(v) / len(v), fmt)}"
@@ -130,6 +142,7 @@ summary = ["worst / mean", "", "", "", "", "", "",
            agg([r["join"] for r in rows], max, ".2f"), agg([r["ident"] for r in rows], max, ".1f", "d"),
            agg([r["<=60"][2] for r in rows], max, ".4f"), agg([r["60-70"][2] for r in rows], max, ".4f"),
            agg([r["70-75"][2] for r in rows], max, ".4f"), agg([r["rmse"] for r in rows], max, ".4f"),
+           " / ".join(agg([r[b + " s0"] for r in rows], min, ".1f") for b in ("<=60", "60-70", "70-75")),
            agg([r["60-70 x"][0] for r in rows], min, ".1f"), agg([r["70-75 x"][0] for r in rows], min, ".1f")]
 print("| " + " | ".join(summary) + " |")
 print()
@@ -147,21 +160,29 @@ targets = [
     ("state-0 RMSE ≤60° ≤ 0.1 mm", lambda r: [r["<=60"][2]], lambda v: v <= 0.1),
     ("state-0 RMSE 60–75° ≤ 0.3 mm", lambda r: [r["60-70"][2], r["70-75"][2]], lambda v: v <= 0.3),
 ]
-failed, unmeasured = [], []
+failed, unmeasured, empty = [], [], []
 for name, get, ok in targets:
-    bad, na = [], []
+    bad, na, none = [], [], []
     for r in rows:
         vals = get(r)
+        if any(v is EMPTY for v in vals):
+            none.append(r["seed"])
+            vals = [v for v in vals if v is not EMPTY]
         if any(v is None or (isinstance(v, float) and math.isnan(v)) for v in vals):
             na.append(r["seed"])
         elif not all(ok(round(v, 6)) for v in vals):
             bad.append(r["seed"])
     if bad:
         failed.append(f"{name} (seeds {', '.join(map(str, bad))})")
+    if none:
+        empty.append(f"{name} (seeds {', '.join(map(str, none))})")
     if na:
         unmeasured.append(f"{name} ({len(na)} of {len(rows)} seeds)")
 crashed = [f"{r['seed']} ({r['failed']})" for r in rows if r["failed"]]
 print("targets failed: " + ("; ".join(failed) if failed else "none"))
+if empty:
+    print("bands with no state-0 corner (every one reported in state 1, reduced precision): " +
+          "; ".join(empty))
 if unmeasured:
     print("targets not measured (n/a): " + "; ".join(unmeasured))
 if crashed:

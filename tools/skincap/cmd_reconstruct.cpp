@@ -32,6 +32,7 @@ struct Args {
     std::string take, out, overlay, rest_model;
     double validity_c = 2.5;
     bool affine_search = false;
+    double state0_max_error_mm = core::TrackerParams{}.state0_max_error_mm;
     long long frames = -1;
     bool force = false;
 };
@@ -129,6 +130,7 @@ int run(const Args& a) {
     core::TrackerParams tp;
     tp.validity_c = a.validity_c;
     tp.affine_search = a.affine_search;
+    tp.state0_max_error_mm = a.state0_max_error_mm;
     auto tracker = core::Tracker::create(rest, calib, tp);
     if (!tracker)
         throw std::runtime_error(tracker.error().message);
@@ -278,6 +280,12 @@ Command register_reconstruct(CLI::App& app) {
                   "Look for corners at 55-80 degrees, whose squares the image squeezes, with the "
                   "search adapted to the foreshortening (more of a turning sleeve's edge, less "
                   "precise there; TrackerParams::affine_search)");
+    sub->add_option("--state0-max-error", args->state0_max_error_mm,
+                    "A corner triangulated in both views whose predicted error is above this goes "
+                    "out in state 1 (measured, reduced precision) instead of state 0; 0: never "
+                    "[mm] (TrackerParams::state0_max_error_mm)")
+        ->check(CLI::NonNegativeNumber)
+        ->capture_default_str();
     sub->add_flag("--force", args->force, "Replace existing output folders");
     return {sub, [args] { return run(*args); }};
 }

@@ -20,7 +20,7 @@ namespace {
 namespace fs = std::filesystem;
 
 struct Args {
-    std::string take, recon, misses;
+    std::string take, recon, misses, errors;
     double max_rmse_mm = -1, min_coverage = -1;
 };
 
@@ -40,6 +40,23 @@ void write_misses(const std::string& path, const std::vector<core::ScoreMiss>& m
                 misses.size(), path.c_str());
 }
 
+// One row per measured vertex (state 0 or 1) standing for a truth corner; written whole or not at
+// all.
+void write_errors(const std::string& path, const std::vector<core::ScoreError>& errors) {
+    std::string csv =
+        "frame,u,v,model_u,model_v,angle_left_deg,angle_right_deg,seen,state,error_mm\n";
+    char row[128];
+    for (const core::ScoreError& e : errors) {
+        std::snprintf(row, sizeof row, "%llu,%d,%d,%d,%d,%.2f,%.2f,%d,%d,%.4f\n",
+                      (unsigned long long)e.frame, e.u, e.v, e.model_u, e.model_v, e.angle_deg[0],
+                      e.angle_deg[1], int(e.seen), int(e.state), e.error_mm);
+        csv += row;
+    }
+    if (auto st = core::write_file_atomically(path, csv); !st)
+        throw std::runtime_error(path + ": cannot write the errors file: " + st.error().message);
+    std::printf("errors: %zu measured vertex-frames, in %s\n", errors.size(), path.c_str());
+}
+
 int run(const Args& a) {
     auto reader = core::TakeReader::open(a.take);
     if (!reader)
@@ -50,6 +67,7 @@ int run(const Args& a) {
     core::ScorerOptions options;
     options.around_squares = take.fabric().around_squares;  // a closed sleeve: v wraps
     options.keep_misses = !a.misses.empty();
+    options.keep_errors = !a.errors.empty();
     core::Scorer scorer(options);
     Progress progress("score", take.frame_count());
     size_t i = 0;
@@ -130,6 +148,8 @@ int run(const Args& a) {
     }
     if (!a.misses.empty())
         write_misses(a.misses, scorer.misses());
+    if (!a.errors.empty())
+        write_errors(a.errors, scorer.errors());
     int rc = 0;
     if (a.max_rmse_mm >= 0 && s.state[0].rmse_mm > a.max_rmse_mm) {
         std::fprintf(stderr, "skincap score: state-0 RMSE %.4f mm above --max-rmse %.4f\n",
@@ -161,6 +181,9 @@ Command register_score(CLI::App& app) {
     sub->add_option("--misses", args->misses,
                     "Write a CSV of every corner seen in both views (within 75 degrees) that was "
                     "not reported: frame,u,v,angle_deg,state");
+    sub->add_option("--errors", args->errors,
+                    "Write a CSV of every measured vertex (state 0 or 1) with its error: "
+                    "frame,u,v,model_u,model_v,angle_left_deg,angle_right_deg,seen,state,error_mm");
     return {sub, [args] { return run(*args); }};
 }
 

@@ -102,6 +102,7 @@ Status Scorer::begin(const MeshFrame& f0, const std::vector<GroundTruthCorner>& 
     episodes_.clear();
     joins_.clear();
     misses_.clear();
+    errors_.clear();
     constexpr double kBounds[ScoreSummary::kAngleBins][2] = {
         {0, 45}, {45, 60}, {60, 70}, {70, kSeenMaxAngleDeg}, {0, 60}};
     for (int b = 0; b < ScoreSummary::kAngleBins; ++b)
@@ -158,6 +159,18 @@ void Scorer::add(const MeshFrame& f, const std::vector<GroundTruthCorner>& gt) {
         st.max_mm = std::max(st.max_mm, e);
         st.rmse_mm = std::sqrt(sum2_[si] / double(st.count));
         st.mean_mm = sum_[si] / double(st.count);
+        if (options_.keep_errors && si <= 1 && !duplicate) {
+            const GroundTruthCorner& g = gt[it->second];
+            errors_.push_back({s_.frames - 1,
+                               g.u,
+                               g.v,
+                               T.grid_uv[i].x,
+                               T.grid_uv[i].y,
+                               {g.angle_deg[0], g.angle_deg[1]},
+                               g.seen[0] && g.seen[1],
+                               f.state[i],
+                               e});
+        }
         if (f.state[i] == VertexState::one_view || f.state[i] == VertexState::interpolated) {
             const GroundTruthCorner& g = gt[it->second];
             const double a = std::max(g.angle_deg[0], g.angle_deg[1]);  // NaN: unknown, last bin

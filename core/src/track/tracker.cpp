@@ -581,7 +581,16 @@ struct Tracker::Impl {
     void extend(const cv::Mat* img[2]);
     size_t extend_pass(const cv::Mat* img[2]);
     void keep_images(const cv::Mat* img[2]);
+    void grade_precision(size_t n);
     void report(uint64_t frame_index, int64_t capture_ns, size_t n, MeshFrame& out) const;
+
+    // Precision (issue 16, item 4; grade_precision): per vertex, this frame, 1 where it was
+    // triangulated but its predicted error is above TrackerParams::state0_max_error_mm, so it goes
+    // out in state 1. The image's localisation precision face-on [px], learnt from the epipolar
+    // residuals of the corners triangulated facing both cameras (-1 until the first estimate).
+    std::vector<uint8_t> reduced;
+    double sigma_px_face_on = -1;
+    std::vector<double> grade_samples;
 };
 
 Status Tracker::Impl::refine_each(const cv::Mat& img, const std::vector<cv::Point2f>& where,
@@ -935,6 +944,7 @@ Status Tracker::track(const cv::Mat& left, const cv::Mat& right, uint64_t frame_
         m.extend(img);
     timer.lap(TrackStage::extend);
     m.keep_images(img);
+    m.grade_precision(n);
     ++m.frames;
     m.report(frame_index, capture_ns, n, out);
     return {};
@@ -1343,6 +1353,128 @@ void Tracker::Impl::keep_images(const cv::Mat* img[2]) {
     }
 }
 
+// Precision (issue 16, item 4): which corners triangulated in both views are not precise enough
+// for state 0. A triangulated point's error follows from how well each image locates its corner:
+// a ray's error at the point is r = distance x sigma_px / f, and two rays meeting at an angle
+// gamma put the point within about sqrt((r_l^2 + r_r^2)/4 (1/sin^2(gamma/2) + 1/cos^2(gamma/2))
+// + r_l^2 r_r^2 / (r_l^2 + r_r^2)) (depth, across, out of the epipolar plane). An image locates a
+// corner worse as its squares turn away: sigma_px = sigma_face_on / cos(angle)^kAngleExponent, the
+// angle between the surface normal (from the grid neighbours) and the line of sight. The face-on
+// figure is learnt from the take itself, not assumed: the residuals of the corners triangulated
+// facing both cameras within 45 degrees from their epipolar lines, whose variance is the sum of
+// the two views' (median-based, so that a few bad fixes do not move it; smoothed over frames).
+// It takes in noise, blur, contrast, square size and calibration error alike.
+void Tracker::Impl::grade_precision(size_t n) {
+    const MeshTopology& T = *topo;
+    const size_t nn = T.vertex_count();
+    reduced.assign(nn, 0);
+    if (!(prm.state0_max_error_mm > 0))
+        return;
+    // Measured on stress seeds 1-10 (state-0 RMSE by viewing angle against truth, relative to
+    // 0-30 deg: 1.3 at 30-45, 1.9 at 45-55, 2.6 at 55-60, 3.4 at 60-65, 4.6 at 65-70, 5.6 at
+    // 70-75 deg, about 1 / cos^1.6).
+    constexpr double kAngleExponent = 1.6;
+    constexpr double kFaceOnCos = 0.70710678;  // 45 degrees
+    constexpr double kMinCos = 0.08715574;     // 85 degrees: the model's limit
+    const auto measured = [&](size_t j) {
+        return j >= n || cur.state[j] <= 1;  // joined this frame, or measured
+    };
+    const auto& P = vt.pos_last_mm;
+    const auto step = [&](size_t i, int k) {  // the measured neighbour of i along k, or -1
+        const int32_t j = T.neighbours[i][size_t(k)];
+        return j >= 0 && measured(size_t(j)) ? j : -1;
+    };
+    // Per vertex, the cosines of its viewing angles in the two views; false without a normal.
+    // The tangents are central differences; at the lattice's border, where the squares turn away,
+    // a second-order one-sided difference (3 P_i - 4 P_1 + P_2) / 2: the chord to the one
+    // neighbour would be the tangent half a square back, up to 10 degrees off on a forearm.
+    const auto cosines = [&](size_t i, double c[2]) {
+        cv::Vec3d d[2];
+        for (int a = 0; a < 2; ++a) {
+            const int32_t f = step(i, a), b = step(i, a + 2);
+            if (f >= 0 && b >= 0) {
+                d[a] = cv::Vec3d(P[size_t(f)] - P[size_t(b)]);
+                continue;
+            }
+            const int32_t one = f >= 0 ? f : b;
+            if (one < 0)
+                return false;
+            const int32_t two = step(size_t(one), f >= 0 ? a : a + 2);
+            const cv::Vec3d t = two >= 0 ? cv::Vec3d(P[size_t(one)] * 4 - P[size_t(two)] - P[i] * 3)
+                                         : cv::Vec3d(P[size_t(one)] - P[i]);
+            d[a] = f >= 0 ? t : -t;
+        }
+        const cv::Vec3d nrm = d[0].cross(d[1]);
+        const double len_n = cv::norm(nrm);
+        if (!(len_n > 0))
+            return false;
+        for (int v = 0; v < 2; ++v) {
+            const cv::Vec3d to_cam(centre_mm[v] - P[i]);
+            c[v] = std::max(kMinCos, std::abs(nrm.dot(to_cam)) / (len_n * cv::norm(to_cam)));
+        }
+        return true;
+    };
+    const auto growth = [&](double c) { return std::pow(c, -kAngleExponent); };
+    // The face-on precision: of each such corner's residual e, e^2 / (g_l^2 + g_r^2) estimates
+    // sigma_face_on^2 (one component of each view's error); its median is 0.455 of the mean (chi
+    // square, one degree of freedom).
+    grade_samples.clear();
+    for (size_t i = 0; i < n; ++i) {
+        double c[2];
+        if (cur.state[i] != 0 || !cur.triangulated[i] || !cosines(i, c) ||
+            std::min(c[0], c[1]) < kFaceOnCos)
+            continue;
+        const double e = epipolar_px(cur.view[0].normalized[i], cur.view[1].normalized[i]);
+        const double g0 = growth(c[0]), g1 = growth(c[1]);
+        grade_samples.push_back(e * e / (g0 * g0 + g1 * g1));
+    }
+    constexpr size_t kMinSamples = 16;
+    if (grade_samples.size() >= kMinSamples) {
+        auto mid = grade_samples.begin() + ptrdiff_t(grade_samples.size() / 2);
+        std::nth_element(grade_samples.begin(), mid, grade_samples.end());
+        const double est = std::sqrt(*mid / 0.455);
+        // Over about 10 frames: one frame's 16 residuals scatter by a fifth.
+        sigma_px_face_on = sigma_px_face_on < 0 ? est : 0.9 * sigma_px_face_on + 0.1 * est;
+    }
+    if (sigma_px_face_on < 0)
+        return;  // nothing learnt yet: no grading
+    const double f[2] = {0.5 * (calib.M1(0, 0) + calib.M1(1, 1)),
+                         0.5 * (calib.M2(0, 0) + calib.M2(1, 1))};
+    const double max2 = prm.state0_max_error_mm * prm.state0_max_error_mm;
+    for (size_t i = 0; i < nn; ++i) {
+        if (i < n && cur.state[i] != 0)
+            continue;
+        // Without two crossing measured neighbours (a corner at a tip of the lattice, most of them
+        // joined this frame at its border), neither its viewing angle nor its edges vouch for it:
+        // on stress seed 3, 0.7-1.8 mm off at 63-71 degrees.
+        double c[2];
+        if (!cosines(i, c)) {
+            reduced[i] = 1;
+            continue;
+        }
+        const cv::Vec3d ray[2] = {cv::Vec3d(P[i] - centre_mm[0]), cv::Vec3d(P[i] - centre_mm[1])};
+        const double dist[2] = {cv::norm(ray[0]), cv::norm(ray[1])};
+        double r2[2];
+        for (int v = 0; v < 2; ++v) {
+            const double r = dist[v] * sigma_px_face_on * growth(c[v]) / f[v];
+            r2[v] = r * r;
+        }
+        const double cos_gamma = std::clamp(ray[0].dot(ray[1]) / (dist[0] * dist[1]), -1.0, 1.0);
+        const double s2 = std::max(1e-12, 0.5 * (1 - cos_gamma));  // sin^2(gamma/2)
+        const double c2 = std::max(1e-12, 0.5 * (1 + cos_gamma));  // cos^2(gamma/2)
+        const double e2 =
+            0.25 * (r2[0] + r2[1]) * (1 / s2 + 1 / c2) + r2[0] * r2[1] / (r2[0] + r2[1]);
+        reduced[i] = e2 > max2;
+        // A fix off by more than its precision is off along the epipolar line too, half the time:
+        // a residual above 3 sigma of what the two views' precision there gives is not state 0.
+        if (i < n && !reduced[i]) {
+            const double g0 = growth(c[0]), g1 = growth(c[1]);
+            const double e = epipolar_px(cur.view[0].normalized[i], cur.view[1].normalized[i]);
+            reduced[i] = e * e > 9 * sigma_px_face_on * sigma_px_face_on * (g0 * g0 + g1 * g1);
+        }
+    }
+}
+
 // The frame's mesh: n vertices were tracked; those beyond joined this frame (just validated).
 void Tracker::Impl::report(uint64_t frame_index, int64_t capture_ns, size_t n,
                            MeshFrame& out) const {
@@ -1355,6 +1487,8 @@ void Tracker::Impl::report(uint64_t frame_index, int64_t capture_ns, size_t n,
     for (size_t i = 0; i < nn; ++i) {
         out.pos_mm[i] = cv::Point3f(vt.pos_last_mm[i]);
         out.state[i] = i < n ? VertexState(cur.state[i]) : VertexState::triangulated;
+        if (out.state[i] == VertexState::triangulated && i < reduced.size() && reduced[i])
+            out.state[i] = VertexState::one_view;
     }
     out.update_report();
     out.report.newton_iterations = newton_iterations;

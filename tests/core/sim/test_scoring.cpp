@@ -125,6 +125,29 @@ TEST(ScorerAngles, KeepsTheMissesWhenAsked) {
     EXPECT_TRUE(plain.misses().empty());
 }
 
+TEST(ScorerAngles, KeepsTheErrorsOfMeasuredVerticesWhenAsked) {
+    // States 0 and 1 are kept with their error and viewing angles; 2 and 3 are not.
+    const auto gt = row_truth({10, 50, 65, 72}, {true, true, true, false});
+    ScorerOptions opt;
+    opt.keep_errors = true;
+    Scorer sc(opt);
+    ASSERT_TRUE(sc.begin(model_frame({0, 1, 2, 3}, {S0, S1, S2, S0}, 0.25), gt).ok());
+    const auto& e = sc.errors();
+    ASSERT_EQ(e.size(), 3u);
+    EXPECT_EQ(e[0].u, 0);
+    EXPECT_EQ(e[0].state, S0);
+    EXPECT_NEAR(e[0].error_mm, 0.25, 1e-6);
+    EXPECT_DOUBLE_EQ(e[0].angle_deg[0], 10.0);
+    EXPECT_TRUE(e[0].seen);
+    EXPECT_EQ(e[1].u, 1);
+    EXPECT_EQ(e[1].state, S1);
+    EXPECT_EQ(e[2].u, 3);
+    EXPECT_FALSE(e[2].seen);
+    Scorer plain;
+    ASSERT_TRUE(plain.begin(model_frame({0, 1, 2, 3}, {S0, S1, S2, S0}, 0.25), gt).ok());
+    EXPECT_TRUE(plain.errors().empty());
+}
+
 TEST(ScorerAngles, EstimatesBinnedByTheAngleOfTheirCornerSeenOrNot) {
     // Corners at 10, 65 and 80 degrees and one whose angle is unknown (a version-1 take); the
     // last two are not seen. Every vertex is 0.2 mm off.

@@ -171,11 +171,11 @@ TEST(Tracker, StressSeedsKeepTheWholeVisibleSurface) {
     // took points up to 0.96 mm off here (0.66 mm at most now; 2.9 mm before they stopped at 70
     // deg) and, before that bound, 8.9 mm off on seed 2's take through the CLI.
     EXPECT_LE(r1.score.state[0].max_mm, 0.8);
-    // Seed 2: the arm 1.29 m away, noise 3.6 grey levels. Precision misses the targets (0.1 and
-    // 0.3 mm): measured 0.114, 0.316 and 0.373 mm (0.358 at 70-75 deg before corners turning away
-    // were followed, TrackerParams::grazing_above_deg, which took 61.5 -> 68.2 % of them).
+    // Seed 2: the arm 1.29 m away, noise 3.6 grey levels. State-0 precision without the grading
+    // (TrackerParams::state0_max_error_mm): 0.114, 0.316 and 0.373 mm at <= 60, 60-70 and 70-75
+    // deg; with it 0.105, 0.260 and none left in state 0 at 70-75 deg (all in state 1).
     SurfaceBounds far;
-    far.rmse_60_mm = 0.125, far.rmse_60_70_mm = 0.33, far.rmse_70_75_mm = 0.39;
+    far.rmse_60_mm = 0.11, far.rmse_60_70_mm = 0.28;
     const TrackRun r2 = track_scenario(Scenario::stress, 60, 2);
     expect_whole_surface(r2.score, "stress seed 2", far);
 }
@@ -433,6 +433,47 @@ TEST(Tracker, SqueezedCornersAreFoundByTheAffineSearch) {
     EXPECT_GE(b1[2].mean_share(), b0[2].mean_share());
     EXPECT_LE(b1[3].rmse_mm(), 0.4);
     EXPECT_GE(b1[4].worst, b0[4].worst);
+}
+
+// Precision (TrackerParams::state0_max_error_mm): on stress seed 3 (noise 3.7 grey levels, the
+// arm 1.28 m away) corners triangulated at 60-75 deg are 0.3-0.4 mm off and the noisy take's
+// face-on ones 0.09 mm. With the grading they go out in state 1, at the same positions: what is
+// reported is the same corner for corner (the same share in every band), and what stays in state
+// 0 is within its targets. Grading off, the same take misses them.
+TEST(Tracker, ImpreciseCornersGoOutInStateOne) {
+    TrackerParams off;
+    off.state0_max_error_mm = 0;
+    const TrackRun r0 = track_scenario(Scenario::stress, 30, 3, off);
+    const TrackRun r1 = track_scenario(Scenario::stress, 30, 3);
+    const auto &b0 = r0.score.by_angle, &b1 = r1.score.by_angle;
+    // 60-75 deg: bins 2 and 3 pooled.
+    const auto rmse_60_75 = [](const std::array<AngleBin, ScoreSummary::kAngleBins>& b) {
+        const uint64_t n = b[2].state0_scored + b[3].state0_scored;
+        return n ? std::sqrt((b[2].state0_sum2_mm2 + b[3].state0_sum2_mm2) / double(n)) : 0.0;
+    };
+    std::printf(
+        "stress seed 3, 30 frames, state 0 without / with the grading: <=60 deg share %.4f / "
+        "%.4f, RMSE %.4f / %.4f mm; 60-75 deg share %.4f / %.4f, RMSE %.4f / %.4f mm; state 1 "
+        "%llu / %llu vertex-frames\n",
+        b0[4].state0_share(), b1[4].state0_share(), b0[4].rmse_mm(), b1[4].rmse_mm(),
+        double(b0[2].state0 + b0[3].state0) / double(b0[2].visible + b0[3].visible),
+        double(b1[2].state0 + b1[3].state0) / double(b1[2].visible + b1[3].visible), rmse_60_75(b0),
+        rmse_60_75(b1), (unsigned long long)r0.score.state[1].count,
+        (unsigned long long)r1.score.state[1].count);
+    for (int b = 0; b < ScoreSummary::kAngleBins; ++b) {
+        EXPECT_EQ(b1[size_t(b)].reported, b0[size_t(b)].reported) << "band " << b;
+        EXPECT_EQ(b1[size_t(b)].visible, b0[size_t(b)].visible) << "band " << b;
+    }
+    EXPECT_EQ(r1.score.identity_errors, 0u);
+    EXPECT_GT(rmse_60_75(b0), 0.3);
+    EXPECT_LE(rmse_60_75(b1), 0.3);
+    // <= 60 deg: 0.148 -> 0.114 mm, short of the target (0.1 mm): this take's face-on corners
+    // themselves are 0.09 mm off.
+    EXPECT_GT(b0[4].rmse_mm(), 0.14);
+    EXPECT_LE(b1[4].rmse_mm(), 0.12);
+    // Demoted, not dropped: most of the face-on corners stay in state 0.
+    EXPECT_GE(b1[0].state0_share(), 0.9);
+    EXPECT_GT(r1.score.state[1].count, r0.score.state[1].count);
 }
 
 // The frame after the rest pose has no velocity yet: seed 13's arm moves about 4 px then, beyond

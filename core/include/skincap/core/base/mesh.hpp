@@ -17,7 +17,10 @@ namespace skincap::core {
 // them.
 enum class VertexState : uint8_t {
     triangulated = 0,  // seen in two views, passed the validity criterion
-    one_view = 1,      // re-estimated from one view and its neighbours' distances (section 6.3)
+    // Measured at reduced precision: re-estimated from one view and its neighbours' distances
+    // (section 6.3), or triangulated in both views where its predicted error is above state 0's
+    // bound (TrackerParams::state0_max_error_mm: grazing angles, a noisy take).
+    one_view = 1,
     interpolated = 2,  // hidden in both views, filled from its neighbours (section 6.4)
     lost = 3,          // no estimate; position is the last known one
 };

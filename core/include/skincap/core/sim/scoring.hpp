@@ -120,6 +120,20 @@ struct ScorerOptions {
     // Keep every corner seen in both views within kSeenMaxAngleDeg that the model did not report
     // (Scorer::misses): where a tracker leaves the visible suit unreported, to look at.
     bool keep_misses = false;
+    // Keep the error of every vertex in state 0 or 1 that stands for a truth corner
+    // (Scorer::errors): how precision follows the viewing angle, to look at.
+    bool keep_errors = false;
+};
+
+// The error of one measured vertex (state 0 or 1) against the truth corner it stands for.
+struct ScoreError {
+    uint64_t frame = 0;
+    int u = 0, v = 0;              // the truth's grid coordinates
+    int model_u = 0, model_v = 0;  // the model's (MeshTopology::grid_uv)
+    double angle_deg[2] = {0, 0};  // left, right view (NaN: unknown)
+    bool seen = false;             // seen in both views (GroundTruthCorner::seen)
+    VertexState state = VertexState::triangulated;
+    double error_mm = 0;
 };
 
 // A corner seen in both views that the model did not report in that frame.
@@ -143,6 +157,8 @@ class Scorer {
     cv::Point2i to_truth(cv::Point2i uv) const;
     // With ScorerOptions::keep_misses, in frame order (frame 0 included).
     const std::vector<ScoreMiss>& misses() const { return misses_; }
+    // With ScorerOptions::keep_errors, in frame order (frame 0 included).
+    const std::vector<ScoreError>& errors() const { return errors_; }
 
   private:
     cv::Point2i wrap(cv::Point2i tuv) const;  // v into the truth's range on a closed sleeve
@@ -169,6 +185,7 @@ class Scorer {
     };
     std::unordered_map<int64_t, Join> joins_;  // by truth (u,v)
     std::vector<ScoreMiss> misses_;
+    std::vector<ScoreError> errors_;
 };
 
 }  // namespace skincap::core

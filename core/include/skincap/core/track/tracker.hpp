@@ -99,6 +99,11 @@ struct TrackerParams {
     // (xcorner_params_for_ring_radius). Tracking keeps xcorner's threshold: a lower one there
     // made one-view estimates worse where a sleeve closes on itself.
     int32_t extension_min_response = 300;
+    // Precision (issue 16, item 4): a corner triangulated in both views whose predicted error is
+    // above this goes out in state 1, measured at reduced precision, instead of state 0: at
+    // grazing angles, and on a noisy or blurred take (the prediction learns the take's own
+    // precision; Tracker::Impl::grade_precision) [mm]. 0: every triangulated corner is state 0.
+    double state0_max_error_mm = 0.15;
     // Occlusions (paper 6.3, 6.4): corners that fail the criterion are estimated from one view
     // (state 1) or interpolated (state 2) instead of being reported lost.
     bool estimate_occluded = true;
