@@ -591,6 +591,7 @@ struct Tracker::Impl {
     std::vector<uint8_t> reduced;
     double sigma_px_face_on = -1;
     std::vector<double> grade_samples;
+    std::vector<std::array<double, 2>> grade_cos;
 };
 
 Status Tracker::Impl::refine_each(const cv::Mat& img, const std::vector<cv::Point2f>& where,
@@ -1415,14 +1416,20 @@ void Tracker::Impl::grade_precision(size_t n) {
         return true;
     };
     const auto growth = [&](double c) { return std::pow(c, -kAngleExponent); };
+    // Once per vertex graded or sampled: the viewing angles' cosines (NaN: no normal).
+    grade_cos.resize(nn);
+    for (size_t i = 0; i < nn; ++i) {
+        auto& c = grade_cos[i];
+        if ((i < n && cur.state[i] != 0) || !cosines(i, c.data()))
+            c = {std::nan(""), std::nan("")};
+    }
     // The face-on precision: of each such corner's residual e, e^2 / (g_l^2 + g_r^2) estimates
     // sigma_face_on^2 (one component of each view's error); its median is 0.455 of the mean (chi
     // square, one degree of freedom).
     grade_samples.clear();
     for (size_t i = 0; i < n; ++i) {
-        double c[2];
-        if (cur.state[i] != 0 || !cur.triangulated[i] || !cosines(i, c) ||
-            std::min(c[0], c[1]) < kFaceOnCos)
+        const auto& c = grade_cos[i];
+        if (cur.state[i] != 0 || !cur.triangulated[i] || !(std::min(c[0], c[1]) >= kFaceOnCos))
             continue;
         const double e = epipolar_px(cur.view[0].normalized[i], cur.view[1].normalized[i]);
         const double g0 = growth(c[0]), g1 = growth(c[1]);
@@ -1447,8 +1454,8 @@ void Tracker::Impl::grade_precision(size_t n) {
         // Without two crossing measured neighbours (a corner at a tip of the lattice, most of them
         // joined this frame at its border), neither its viewing angle nor its edges vouch for it:
         // on stress seed 3, 0.7-1.8 mm off at 63-71 degrees.
-        double c[2];
-        if (!cosines(i, c)) {
+        const auto& c = grade_cos[i];
+        if (std::isnan(c[0])) {
             reduced[i] = 1;
             continue;
         }
