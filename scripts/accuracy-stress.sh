@@ -86,10 +86,22 @@ for seed in range(first, last + 1):
         # no state-0 RMSE: EMPTY, shown as "none", neither met nor missed.
         m = re.search(rf"^angle {re.escape(b)}: visible (\d+) .* state0 {F}", t, re.M)
         r[b + " s0"] = pct(num(m.group(2))) if m else None
+        r[b + " n0"] = int(m.group(1)) * num(m.group(2)) if m else None  # state-0 corner-frames
         if m and int(m.group(1)) > 0 and num(m.group(2)) == 0:
             r[b] = (r[b][0], r[b][1], EMPTY)
         m = re.search(rf"^angle {re.escape(b)}: .* whole_x {F} reported_of_whole_x {F}", t, re.M)
         r[b + " x"] = (pct(num(m.group(1))), pct(num(m.group(2)))) if m else (None, None)
+    # 60-75 degrees pooled (the issue's band for the 0.3 mm target): from the two bands' RMSE
+    # and state-0 counts.
+    n1, n2 = r["60-70 n0"], r["70-75 n0"]
+    if n1 is None or n2 is None or r["60-70"][2] is None or r["70-75"][2] is None:
+        r["60-75"] = None
+    elif n1 + n2 < 0.5:
+        r["60-75"] = EMPTY
+    else:
+        e1 = 0.0 if r["60-70"][2] is EMPTY else r["60-70"][2]
+        e2 = 0.0 if r["70-75"][2] is EMPTY else r["70-75"][2]
+        r["60-75"] = math.sqrt((e1 * e1 * n1 + e2 * e2 * n2) / (n1 + n2))
     m = re.search(rf"^join delay: corners (\d+) mean {F} max (\d+) never (\d+)", t, re.M)
     r["join"] = num(m.group(2)) if m else None
     m = re.search(r"^identity errors: (\d+)", t, re.M)
@@ -106,7 +118,7 @@ def f(v, fmt):
 cols = ["seed", "square [mm]", "k1 L / R", "res", "blur [px]", "noise", "dist [m]",
         "≤60° mean", "≤60° worst", "45–60° mean", "60–70° mean", "70–75° mean",
         "join delay mean [frames]", "identity errors", "state-0 RMSE ≤60° [mm]",
-        "60–70° [mm]", "70–75° [mm]", "state-0 RMSE all [mm]",
+        "60–70° [mm]", "70–75° [mm]", "60–75° [mm]", "state-0 RMSE all [mm]",
         "state-0 share ≤60° / 60–70° / 70–75°",
         "60–70° whole X / reported of those", "70–75° whole X / reported of those"]
 print(f"stress scenario, seeds {first}..{last}, {frames} frames each; shares in % of the visible corners")
@@ -123,7 +135,8 @@ for r in rows:
              f(r["<=60"][0], ".2f"), f(r["<=60"][1], ".2f"), f(r["45-60"][0], ".2f"),
              f(r["60-70"][0], ".2f"), f(r["70-75"][0], ".2f"),
              f(r["join"], ".2f"), f(r["ident"], "d"), f(r["<=60"][2], ".4f"),
-             f(r["60-70"][2], ".4f"), f(r["70-75"][2], ".4f"), f(r["rmse"], ".4f"),
+             f(r["60-70"][2], ".4f"), f(r["70-75"][2], ".4f"), f(r["60-75"], ".4f"),
+             f(r["rmse"], ".4f"),
              " / ".join(f(r[b + " s0"], ".1f") for b in ("<=60", "60-70", "70-75")),
              f"{f(r['60-70 x'][0], '.1f')} / {f(r['60-70 x'][1], '.1f')}",
              f"{f(r['70-75 x'][0], '.1f')} / {f(r['70-75 x'][1], '.1f')}"]
@@ -141,7 +154,8 @@ summary = ["worst / mean", "", "", "", "", "", "",
            agg([r["60-70"][0] for r in rows], min, ".2f"), agg([r["70-75"][0] for r in rows], min, ".2f"),
            agg([r["join"] for r in rows], max, ".2f"), agg([r["ident"] for r in rows], max, ".1f", "d"),
            agg([r["<=60"][2] for r in rows], max, ".4f"), agg([r["60-70"][2] for r in rows], max, ".4f"),
-           agg([r["70-75"][2] for r in rows], max, ".4f"), agg([r["rmse"] for r in rows], max, ".4f"),
+           agg([r["70-75"][2] for r in rows], max, ".4f"), agg([r["60-75"] for r in rows], max, ".4f"),
+           agg([r["rmse"] for r in rows], max, ".4f"),
            " / ".join(agg([r[b + " s0"] for r in rows], min, ".1f") for b in ("<=60", "60-70", "70-75")),
            agg([r["60-70 x"][0] for r in rows], min, ".1f"), agg([r["70-75 x"][0] for r in rows], min, ".1f")]
 print("| " + " | ".join(summary) + " |")
@@ -149,7 +163,7 @@ print()
 
 # Targets, per seed: <=60 degrees >= 99.5 % mean and >= 98 % in the worst frame, 60-70 >= 90 %,
 # 70-75 >= 50 %, join delay <= 1 frame, no identity errors, state-0 RMSE <= 0.1 mm at <= 60
-# degrees and <= 0.3 mm at 60-75.
+# degrees and <= 0.3 mm at 60-75 (the two bands pooled; each band's is in the table).
 targets = [
     ("≤60° mean ≥ 99.5%", lambda r: [r["<=60"][0]], lambda v: v >= 99.5),
     ("≤60° worst ≥ 98%", lambda r: [r["<=60"][1]], lambda v: v >= 98.0),
@@ -158,7 +172,7 @@ targets = [
     ("join delay ≤ 1", lambda r: [r["join"]], lambda v: v <= 1.0),
     ("identity errors 0", lambda r: [r["ident"]], lambda v: v == 0),
     ("state-0 RMSE ≤60° ≤ 0.1 mm", lambda r: [r["<=60"][2]], lambda v: v <= 0.1),
-    ("state-0 RMSE 60–75° ≤ 0.3 mm", lambda r: [r["60-70"][2], r["70-75"][2]], lambda v: v <= 0.3),
+    ("state-0 RMSE 60–75° ≤ 0.3 mm", lambda r: [r["60-75"]], lambda v: v <= 0.3),
 ]
 failed, unmeasured, empty = [], [], []
 for name, get, ok in targets:

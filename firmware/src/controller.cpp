@@ -352,7 +352,9 @@ void Controller::tick(int64_t now_ns) {
         fault_until_ns_ = now_ns + 3'000'000'000;
     LedPattern p = LedPattern::off;
     const bool running = h.mode != Mode::starting && h.mode != Mode::stopped;
-    if (running && (now_ns < fault_until_ns_ || now_ns - last_pair_change_ns_ > 2'000'000'000))
+    const bool tracking = h.mode == Mode::tracking || h.mode == Mode::recording;
+    if (running && (now_ns < fault_until_ns_ || now_ns - last_pair_change_ns_ > 2'000'000'000 ||
+                    (tracking && h.core.lost)))
         p = LedPattern::fault;
     else if (h.mode == Mode::waiting_rest)
         p = LedPattern::waiting;

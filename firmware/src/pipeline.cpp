@@ -201,6 +201,7 @@ void Pipeline::Impl::track(std::optional<hal::StereoFrame>& p, core::Tracker& tr
     t.streamed = stream;
     t.sent = sent;
     t.vertices = uint32_t(mesh.pos_mm.size());
+    t.measured = mesh.report.state_counts[0] + mesh.report.state_counts[1];
     stats.tracked(t);
 }
 

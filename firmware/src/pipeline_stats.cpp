@@ -57,6 +57,12 @@ void PipelineStats::tracked(const Tracked& t) {
     stream_.publish_failures += t.streamed && !t.sent;
     stream_.unstreamed += !t.streamed;
     core_.vertices = t.vertices;
+    core_.measured = t.measured;
+    // 4 x measured < vertices: under a quarter measured.
+    low_run_ = uint64_t(t.measured) * 4 < t.vertices ? low_run_ + 1 : 0;
+    const bool lost = low_run_ >= CoreHealth::kLostFrames;
+    core_.lost_episodes += lost && !core_.lost;
+    core_.lost = lost;
     core_.latency_max_ns = std::max(core_.latency_max_ns, t.latency_ns);
     if (latency_ns_.size() < kWindow) {
         latency_ns_.push_back(t.latency_ns);

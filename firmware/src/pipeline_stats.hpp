@@ -29,6 +29,7 @@ class PipelineStats {
         int64_t capture_after_trigger_ns = 0;
         bool streamed = false, sent = false;
         uint32_t vertices = 0;
+        uint32_t measured = 0;  // vertices in state 0 or 1
     };
     void tracked(const Tracked& t);
     // For the stream's metadata: pairs the core dropped, frames the pairing could not match.
@@ -49,6 +50,7 @@ class PipelineStats {
     std::vector<int64_t> latency_ns_, step_ns_;
     size_t sample_next_ = 0;
     double capture_after_trigger_sum_ns_ = 0;  // over the tracked pairs
+    uint32_t low_run_ = 0;  // meshes in a row with under a quarter of the lattice measured
 };
 
 }  // namespace skincap::firmware

@@ -16,6 +16,7 @@
 #include <gtest/gtest.h>
 
 #include "../core/temp_dir.hpp"
+#include "pipeline_stats.hpp"
 #include "rest_capture.hpp"
 #include "skincap/core/io/take.hpp"
 #include "skincap/core/track/lattice.hpp"
@@ -479,6 +480,9 @@ TEST(HealthTable, LineAndSummaryKeys) {
                                               "rest_attempts",
                                               "rest_failures",
                                               "vertices",
+                                              "measured",
+                                              "tracking_lost",
+                                              "lost_episodes",
                                               "scored_frames",
                                               "state0_rmse_mm",
                                               "coverage",
@@ -497,6 +501,55 @@ TEST(RestReason, FromCoresKind) {
     auto none = core::build_lattice(std::vector<core::LatticePoint>(3), {});
     ASSERT_FALSE(none.ok());
     EXPECT_STREQ(rest_reason(core::rest_failure(none.error())), "no fabric seen");
+}
+
+}  // namespace
+}  // namespace skincap::firmware
+
+namespace skincap::firmware {
+namespace {
+
+// Tracking lost (CoreHealth::lost): under a quarter of the lattice measured for 30 meshes in a
+// row; found again as soon as a quarter is; each loss counted once.
+TEST(PipelineHealth, TrackingLostAfterHalfASecondUnderAQuarterMeasured) {
+    PipelineStats stats;
+    const auto feed = [&](uint32_t measured, uint32_t frames) {
+        for (uint32_t k = 0; k < frames; ++k) {
+            PipelineStats::Tracked t;
+            t.vertices = 100;
+            t.measured = measured;
+            stats.tracked(t);
+        }
+        Health h;
+        stats.fill(h);
+        return h.core;
+    };
+    EXPECT_FALSE(feed(100, 10).lost);
+    CoreHealth c = feed(20, CoreHealth::kLostFrames - 1);
+    EXPECT_FALSE(c.lost);
+    EXPECT_EQ(c.measured, 20u);
+    c = feed(20, 1);
+    EXPECT_TRUE(c.lost);
+    EXPECT_EQ(c.lost_episodes, 1u);
+    EXPECT_TRUE(feed(0, 100).lost);
+    EXPECT_EQ(feed(0, 1).lost_episodes, 1u);
+    c = feed(25, 1);  // exactly a quarter: measured again
+    EXPECT_FALSE(c.lost);
+    EXPECT_EQ(c.lost_episodes, 1u);
+    EXPECT_FALSE(feed(24, CoreHealth::kLostFrames - 1).lost);
+    EXPECT_FALSE(feed(60, 1).lost);  // the run starts again
+    EXPECT_FALSE(feed(24, CoreHealth::kLostFrames - 1).lost);
+    c = feed(24, 1);
+    EXPECT_TRUE(c.lost);
+    EXPECT_EQ(c.lost_episodes, 2u);
+    // Health's table shows it (skincap ctl status, skincapd --summary).
+    Health h;
+    stats.fill(h);
+    bool shown = false;
+    for (const auto& f : health_fields())
+        if (std::string(f.key) == "tracking_lost")
+            shown = f.in_status && std::get<bool>(f.get(h));
+    EXPECT_TRUE(shown);
 }
 
 }  // namespace

@@ -46,7 +46,8 @@ class Controller {
     // Borrows the LED (nullptr: none); tick() keeps its pattern to the state.
     void set_led(hal::panel::StatusLed* led);
     // From the daemon's main loop: the LED's pattern; a fault is shown while no pair came for 2 s
-    // after the capture started, and for 3 s after a failed rest capture.
+    // after the capture started, for 3 s after a failed rest capture, and while tracking is lost
+    // (CoreHealth::lost).
     void tick(int64_t now_ns);
     hal::panel::LedPattern led_pattern() const;
 

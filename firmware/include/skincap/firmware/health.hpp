@@ -33,8 +33,15 @@ struct CoreHealth {
                              // the rest pose was learned (queued behind it: stale)
     uint64_t tracked = 0;    // pairs the core reconstructed
     uint64_t track_errors = 0;
-    uint32_t vertices = 0;     // of the last mesh
-    double track_ms_mean = 0;  // core step per frame [ms], last 1000 frames
+    uint32_t vertices = 0;  // of the last mesh
+    uint32_t measured = 0;  // of them, measured (state 0 or 1)
+    // Tracking lost: for kLostFrames meshes in a row, under a quarter of the lattice measured (an
+    // occluder hid the whole suit and the body moved on; the actor left). The LED shows a fault
+    // until it is measured again: capture the rest pose again. Episodes: times it began.
+    bool lost = false;
+    uint64_t lost_episodes = 0;
+    static constexpr uint32_t kLostFrames = 30;  // 0.5 s at 60 Hz
+    double track_ms_mean = 0;                    // core step per frame [ms], last 1000 frames
     // Trigger edge -> the mesh's last datagram sent [ns]: percentiles over the last 1000 frames,
     // the maximum over all frames.
     int64_t latency_p50_ns = 0, latency_p99_ns = 0, latency_max_ns = 0, latency_mean_ns = 0;
