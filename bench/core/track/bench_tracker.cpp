@@ -144,6 +144,22 @@ void BM_CoreTrackStereoFrameOccluded30Affine(benchmark::State& state) {
 }
 BENCHMARK(BM_CoreTrackStereoFrameOccluded30Affine)->Unit(benchmark::kMillisecond);
 
+// Without the precision grading (TrackerParams::state0_max_error_mm = 0): what grading each
+// frame's corners costs, against the two lines above with it (the default).
+TrackerParams grading_off() {
+    TrackerParams p;
+    p.state0_max_error_mm = 0;
+    return p;
+}
+void BM_CoreTrackStereoFrameNoGrading(benchmark::State& state) {
+    track_frames(state, data().left, data().right, grading_off());
+}
+BENCHMARK(BM_CoreTrackStereoFrameNoGrading)->Unit(benchmark::kMillisecond);
+void BM_CoreTrackStereoFrameOccluded30NoGrading(benchmark::State& state) {
+    track_frames(state, data().left_occ, data().right_occ, grading_off());
+}
+BENCHMARK(BM_CoreTrackStereoFrameOccluded30NoGrading)->Unit(benchmark::kMillisecond);
+
 // The plain OpenCV pipeline, on the same frames and the same corners (features found once by
 // goodFeaturesToTrack on frame 0, paired between the views through the rest model).
 void BM_OpenCVPipeline(benchmark::State& state) {

@@ -591,7 +591,9 @@ struct Tracker::Impl {
     std::vector<uint8_t> reduced;
     double sigma_px_face_on = -1;
     std::vector<double> grade_samples;
-    std::vector<std::array<double, 2>> grade_cos;
+    std::vector<std::array<double, 2>> grade_growth;
+    std::vector<uint8_t> grade_face_on;
+    std::vector<double> grade_epi_px;  // tracked, triangulated: the pair's epipolar residual
 };
 
 Status Tracker::Impl::refine_each(const cv::Mat& img, const std::vector<cv::Point2f>& where,
@@ -1416,24 +1418,33 @@ void Tracker::Impl::grade_precision(size_t n) {
         return true;
     };
     const auto growth = [&](double c) { return std::pow(c, -kAngleExponent); };
-    // Once per vertex graded or sampled: the viewing angles' cosines (NaN: no normal).
-    grade_cos.resize(nn);
+    // Once per vertex graded or sampled: how much worse each view locates it than face-on, and
+    // whether both views see it within 45 degrees (growth: NaN without a normal).
+    grade_growth.resize(nn);
+    grade_face_on.assign(nn, 0);
+    grade_epi_px.assign(n, 0.0);
     for (size_t i = 0; i < nn; ++i) {
-        auto& c = grade_cos[i];
-        if ((i < n && cur.state[i] != 0) || !cosines(i, c.data()))
-            c = {std::nan(""), std::nan("")};
+        auto& g = grade_growth[i];
+        double c[2];
+        if ((i < n && cur.state[i] != 0) || !cosines(i, c)) {
+            g = {std::nan(""), std::nan("")};
+            continue;
+        }
+        g = {growth(c[0]), growth(c[1])};
+        grade_face_on[i] = std::min(c[0], c[1]) >= kFaceOnCos;
+        if (i < n && cur.triangulated[i])
+            grade_epi_px[i] = epipolar_px(cur.view[0].normalized[i], cur.view[1].normalized[i]);
     }
     // The face-on precision: of each such corner's residual e, e^2 / (g_l^2 + g_r^2) estimates
     // sigma_face_on^2 (one component of each view's error); its median is 0.455 of the mean (chi
     // square, one degree of freedom).
     grade_samples.clear();
     for (size_t i = 0; i < n; ++i) {
-        const auto& c = grade_cos[i];
-        if (cur.state[i] != 0 || !cur.triangulated[i] || !(std::min(c[0], c[1]) >= kFaceOnCos))
+        if (cur.state[i] != 0 || !cur.triangulated[i] || !grade_face_on[i])
             continue;
-        const double e = epipolar_px(cur.view[0].normalized[i], cur.view[1].normalized[i]);
-        const double g0 = growth(c[0]), g1 = growth(c[1]);
-        grade_samples.push_back(e * e / (g0 * g0 + g1 * g1));
+        const auto& g = grade_growth[i];
+        const double e = grade_epi_px[i];
+        grade_samples.push_back(e * e / (g[0] * g[0] + g[1] * g[1]));
     }
     constexpr size_t kMinSamples = 16;
     if (grade_samples.size() >= kMinSamples) {
@@ -1454,8 +1465,8 @@ void Tracker::Impl::grade_precision(size_t n) {
         // Without two crossing measured neighbours (a corner at a tip of the lattice, most of them
         // joined this frame at its border), neither its viewing angle nor its edges vouch for it:
         // on stress seed 3, 0.7-1.8 mm off at 63-71 degrees.
-        const auto& c = grade_cos[i];
-        if (std::isnan(c[0])) {
+        const auto& g = grade_growth[i];
+        if (std::isnan(g[0])) {
             reduced[i] = 1;
             continue;
         }
@@ -1463,7 +1474,7 @@ void Tracker::Impl::grade_precision(size_t n) {
         const double dist[2] = {cv::norm(ray[0]), cv::norm(ray[1])};
         double r2[2];
         for (int v = 0; v < 2; ++v) {
-            const double r = dist[v] * sigma_px_face_on * growth(c[v]) / f[v];
+            const double r = dist[v] * sigma_px_face_on * g[size_t(v)] / f[v];
             r2[v] = r * r;
         }
         const double cos_gamma = std::clamp(ray[0].dot(ray[1]) / (dist[0] * dist[1]), -1.0, 1.0);
@@ -1475,9 +1486,9 @@ void Tracker::Impl::grade_precision(size_t n) {
         // A fix off by more than its precision is off along the epipolar line too, half the time:
         // a residual above 3 sigma of what the two views' precision there gives is not state 0.
         if (i < n && !reduced[i]) {
-            const double g0 = growth(c[0]), g1 = growth(c[1]);
-            const double e = epipolar_px(cur.view[0].normalized[i], cur.view[1].normalized[i]);
-            reduced[i] = e * e > 9 * sigma_px_face_on * sigma_px_face_on * (g0 * g0 + g1 * g1);
+            const double e = grade_epi_px[i];
+            reduced[i] =
+                e * e > 9 * sigma_px_face_on * sigma_px_face_on * (g[0] * g[0] + g[1] * g[1]);
         }
     }
 }

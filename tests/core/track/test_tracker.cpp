@@ -465,8 +465,13 @@ TEST(Tracker, ImpreciseCornersGoOutInStateOne) {
         EXPECT_EQ(b1[size_t(b)].visible, b0[size_t(b)].visible) << "band " << b;
     }
     EXPECT_EQ(r1.score.identity_errors, 0u);
+    // 60-75 deg: 0.32 mm off in state 0 without the grading; with it, all in state 1 here.
+    const auto share0_60_75 = [](const std::array<AngleBin, ScoreSummary::kAngleBins>& b) {
+        return double(b[2].state0 + b[3].state0) / double(b[2].visible + b[3].visible);
+    };
     EXPECT_GT(rmse_60_75(b0), 0.3);
-    EXPECT_LE(rmse_60_75(b1), 0.3);
+    EXPECT_GT(share0_60_75(b0), 0.5);
+    EXPECT_LT(share0_60_75(b1), 0.05);
     // <= 60 deg: 0.148 -> 0.114 mm, short of the target (0.1 mm): this take's face-on corners
     // themselves are 0.09 mm off.
     EXPECT_GT(b0[4].rmse_mm(), 0.14);
