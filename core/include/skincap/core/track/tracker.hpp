@@ -103,6 +103,10 @@ struct TrackerParams {
     // above this goes out in state 1, measured at reduced precision, instead of state 0: at
     // grazing angles, and on a noisy or blurred take (the prediction learns the take's own
     // precision; Tracker::Impl::grade_precision) [mm]. 0: every triangulated corner is state 0.
+    // Not 0.1, issue 16's state-0 RMSE target at <= 60 deg (0.1 meets it on stress seeds 1-24,
+    // where 0.15 leaves seeds 2 and 3 at 0.106 and 0.109 mm): 0.1 takes the state-0 coverage of
+    // the rest, bulge, fast and flexion scenarios (Core I's target: 0.98; Tracker tests
+    // RestIsTrackedExactly, BulgeFastAndFlexion) to 0.92-0.97.
     double state0_max_error_mm = 0.15;
     // Occlusions (paper 6.3, 6.4): corners that fail the criterion are estimated from one view
     // (state 1) or interpolated (state 2) instead of being reported lost.
