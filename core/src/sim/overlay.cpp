@@ -60,7 +60,7 @@ cv::Rect draw_legend(cv::Mat& bgr, const OverlayCounts& n, const OverlayOptions&
     const int thick = std::max(1, o.legend_text_px / 12);
     std::vector<std::string> rows = {
         "state 0 (two views): " + std::to_string(n.state[0]),
-        "state 1 (reduced precision): " + std::to_string(n.state[1]),
+        "state 1 (less precise): " + std::to_string(n.state[1]),
         "state 2 (interpolated): " + std::to_string(n.state[2]),
         "state 3 (lost): " + std::to_string(n.state[3]),
         "joined this frame: " + std::to_string(n.joined),
