@@ -31,7 +31,7 @@ local F = {
   checksum_good = ProtoField.bool("skincap.checksum_good", "CRC-32C good"),
   -- metadata block (fragment 0)
   n_triangulated = ProtoField.uint32("skincap.meta.triangulated", "Vertices triangulated (state 0)"),
-  n_one_view = ProtoField.uint32("skincap.meta.one_view", "Vertices from one view (state 1)"),
+  n_one_view = ProtoField.uint32("skincap.meta.one_view", "Vertices at reduced precision (state 1: one view, or two views at a grazing angle)"),
   n_interpolated = ProtoField.uint32("skincap.meta.interpolated", "Vertices interpolated (state 2)"),
   n_lost = ProtoField.uint32("skincap.meta.lost", "Vertices lost (state 3)"),
   edge_mean_mm = ProtoField.double("skincap.meta.edge_mean_mm", "Edge length mean mu [mm]"),
