@@ -253,6 +253,8 @@ struct Tracker::Impl {
     };
     static constexpr int kExtendPasses = 4;    // rows that may join in one frame
     static constexpr int kBriefGapFrames = 4;  // validate(): an isolated corner estimated this long
+    // validate(): an estimate found again where it was put after at most this many frames.
+    static constexpr int kEstimateGapFrames = 30;
     // validate(): a one-view estimate found again within this fraction of its shortest image edge
     // in both views.
     static constexpr float kRefindImageFraction = 0.3f;
@@ -577,6 +579,8 @@ struct Tracker::Impl {
     void triangulate();
     void validate();
     void occlusion();
+    bool lattice_motion(cv::Matx33d& R, cv::Vec3d& t) const;
+    static constexpr size_t kMotionMinCorners = 6;  // lattice_motion()
     void update_state();
     void extend(const cv::Mat* img[2]);
     size_t extend_pass(const cv::Mat* img[2]);
@@ -973,7 +977,65 @@ void Tracker::Impl::predict() {
         cur.pos_pred_mm[i] = vt.has_motion[i]
                                  ? vt.pos_last_mm[i] + (vt.pos_last_mm[i] - vt.pos_prev_mm[i])
                                  : vt.pos_last_mm[i];
+    // An interpolated corner (state 2) has no motion of its own (its noise, extrapolated, runs
+    // off), but the body carries it: it moves with the rigid motion of the corners measured in the
+    // last two frames. (A one-view estimate keeps its own prediction: its ray holds it, and the
+    // rigid motion of a rolling sleeve moved the seam's one-view corners off it.) Without it the
+    // estimate lags by a frame's motion, and a corner found again as an occluder uncovers it is
+    // looked for where it was (an arm accelerating through 16 px a frame left a whole lattice
+    // behind an occluder's edge, stress seed 38).
+    cv::Matx33d R;
+    cv::Vec3d t;
+    if (lattice_motion(R, t)) {
+        for (size_t i = 0; i < n; ++i) {
+            if (vt.has_motion[i] || vt.state_last[i] != 2 || vt.unmeasured[i] > kEstimateGapFrames)
+                continue;
+            const cv::Vec3d p(vt.pos_last_mm[i].x, vt.pos_last_mm[i].y, vt.pos_last_mm[i].z);
+            const cv::Vec3d q = R * p + t;
+            cur.pos_pred_mm[i] = cv::Point3d(q[0], q[1], q[2]);
+        }
+    }
     predict_facing();
+}
+
+// The rigid motion (x -> R x + t) that best carries the corners measured in the last two frames
+// from the frame before to the last one (Kabsch), when at least kMotionMinCorners have a motion.
+bool Tracker::Impl::lattice_motion(cv::Matx33d& R, cv::Vec3d& t) const {
+    const size_t n = topo->vertex_count();
+    cv::Vec3d ca(0, 0, 0), cb(0, 0, 0);
+    size_t m = 0;
+    for (size_t i = 0; i < n; ++i) {
+        if (!vt.has_motion[i])
+            continue;
+        ca += cv::Vec3d(vt.pos_prev_mm[i].x, vt.pos_prev_mm[i].y, vt.pos_prev_mm[i].z);
+        cb += cv::Vec3d(vt.pos_last_mm[i].x, vt.pos_last_mm[i].y, vt.pos_last_mm[i].z);
+        ++m;
+    }
+    if (m < kMotionMinCorners)
+        return false;
+    ca *= 1.0 / double(m);
+    cb *= 1.0 / double(m);
+    cv::Matx33d H = cv::Matx33d::zeros();
+    for (size_t i = 0; i < n; ++i) {
+        if (!vt.has_motion[i])
+            continue;
+        const cv::Vec3d a =
+            cv::Vec3d(vt.pos_prev_mm[i].x, vt.pos_prev_mm[i].y, vt.pos_prev_mm[i].z) - ca;
+        const cv::Vec3d b =
+            cv::Vec3d(vt.pos_last_mm[i].x, vt.pos_last_mm[i].y, vt.pos_last_mm[i].z) - cb;
+        H += a * b.t();
+    }
+    cv::Matx33d U, Vt;
+    cv::Matx31d w;
+    cv::SVD::compute(H, w, U, Vt);
+    R = Vt.t() * U.t();
+    if (cv::determinant(R) < 0) {  // a reflection: flip the least significant axis
+        cv::Matx33d D = cv::Matx33d::eye();
+        D(2, 2) = -1;
+        R = Vt.t() * D * U.t();
+    }
+    t = cb - R * ca;
+    return true;
 }
 
 // 1a'. Whether each corner's predicted surface faces each camera: the normal from its grid
@@ -1134,6 +1196,9 @@ void Tracker::Impl::validate() {
         if (!cur.triangulated[i])
             continue;
         int edges = 0, fails = 0;
+        // Failed edges whose only fault is their length, within twice the band (stretched
+        // fabric whose parallel edges are hidden too): agrees_estimate below may pass them.
+        int stretch_fails = 0;
         for (int k = 0; k < 4; ++k) {
             const int32_t j = T.neighbours[i][size_t(k)];
             if (j < 0 || !cur.triangulated[size_t(j)])
@@ -1148,8 +1213,12 @@ void Tracker::Impl::validate() {
             // only: the anchored one was measured last frame and is found again within half a
             // square of where its own motion put it (a slip to another corner lands a square
             // off), and a corner that just joined on stretched fabric must not take it down.
-            if (!edge_ok(d, last) && (last > 0.f || !stretched_edge_ok(d, parallel_len(i, k))))
-                fails += !(anchored[i] && !anchored[size_t(j)]);
+            if (!edge_ok(d, last) && (last > 0.f || !stretched_edge_ok(d, parallel_len(i, k)))) {
+                const bool counted = !(anchored[i] && !anchored[size_t(j)]);
+                fails += counted;
+                const double band2 = 2.0 * prm.validity_c * sigma;
+                stretch_fails += counted && last <= 0.f && d >= mu - band2 && d <= mu + band2;
+            }
         }
         // A corner none of whose neighbours could be checked keeps to its own motion.
         // And with a motion history, the corner must be near its prediction: a tracker that jumped
@@ -1228,9 +1297,28 @@ void Tracker::Impl::validate() {
         const bool brief =
             (vt.state_last[i] <= 2 && vt.unmeasured[i] <= kBriefGapFrames && jump < 0.3 * mu) ||
             near_px;
-        cur.valid[i] =
-            edges > 0 ? (2 * fails < edges && (!followed || jump < 0.5 * mu || pinned || near_px))
-                      : ((vt.has_motion[i] && jump < prm.max_edge_change_mm) || brief);
+        // Estimated (one view, or interpolated from the lattice) and found again in both views
+        // where the estimate is: within a quarter of a square in 3D and within kRefindImageFraction
+        // of its shortest edge in each image. A corner of the same kind is a diagonal away, so
+        // only an estimate off by more than a square could be found so (the occluder or the turn
+        // hid it for longer than a brief gap: the estimate followed its lattice meanwhile).
+        bool agrees_estimate = (vt.state_last[i] == 1 || vt.state_last[i] == 2) &&
+                               vt.unmeasured[i] <= kEstimateGapFrames && jump < 0.25 * mu;
+        for (int v = 0; v < 2 && agrees_estimate; ++v) {
+            const float sq = short_px[size_t(v)][i];
+            agrees_estimate = std::isfinite(sq) &&
+                              cv::norm(vt.view[size_t(v)].px[i] - cur.view[size_t(v)].pred_px[i]) <=
+                                  kRefindImageFraction * sq;
+        }
+        // Such a corner may also be checked only by edges that are too long for the band and
+        // have no recent length of their own nor a parallel one (the stretch of a flexing elbow
+        // under an occluder), when an anchored neighbour holds it.
+        const bool stretched_back =
+            agrees_estimate && anchors >= 1 && fails > 0 && fails == stretch_fails;
+        cur.valid[i] = edges > 0 ? ((2 * fails < edges || stretched_back) &&
+                                    (!followed || jump < 0.5 * mu || pinned || near_px))
+                                 : ((vt.has_motion[i] && jump < prm.max_edge_change_mm) || brief ||
+                                    agrees_estimate);
         // (Two perpendicular edges alone pass a corner one diagonal off: a line through it too.)
         far_only[i] = !cur.valid[i] && fails == 0 && edges >= 2 && lines > 0;
         // A corner lost for longer than a brief gap has no estimate that moved with the surface,
@@ -2015,12 +2103,18 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
         int dir = 0;  // of the step from the corner it continues from
         while (dir < 3 && key(T.grid_uv[from] + kStep[dir]) != key(props[p].uv))
             ++dir;
-        auto edge_fits = [&](double d, int k) {
+        // (For an edge to another lattice neighbour nb, also the edge after nb on the same line:
+        // the parallel edge beside it may be hidden.)
+        auto edge_fits = [&](double d, int k, int32_t nb = -1) {
             if (edge_ok(d, 0.f))
                 return true;
             const int32_t ref = T.neighbours[from][size_t(k == dir ? (k + 2) % 4 : k)];
-            return valid(ref) &&
-                   stretched_edge_ok(d, dist(vt.pos_last_mm[from], vt.pos_last_mm[size_t(ref)]));
+            if (valid(ref) &&
+                stretched_edge_ok(d, dist(vt.pos_last_mm[from], vt.pos_last_mm[size_t(ref)])))
+                return true;
+            const int32_t next = nb >= 0 ? T.neighbours[size_t(nb)][size_t(k)] : -1;
+            return valid(next) && stretched_edge_ok(d, dist(vt.pos_last_mm[size_t(nb)],
+                                                            vt.pos_last_mm[size_t(next)]));
         };
         if (!edge_fits(dist(X, vt.pos_last_mm[from]), dir))
             continue;
@@ -2036,7 +2130,7 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
             auto it = index_of.find(key(props[p].uv + kStep[k]));
             if (it == index_of.end() || it->second == from || !cur.valid[it->second])
                 continue;
-            consistent = edge_fits(dist(X, vt.pos_last_mm[it->second]), k);
+            consistent = edge_fits(dist(X, vt.pos_last_mm[it->second]), k, int32_t(it->second));
         }
         // Against the corners measured this frame only: a lost corner's last position is stale,
         // and may lie where the surface has moved on.
