@@ -95,10 +95,14 @@ struct TrackerParams {
     // the row at 67-70 deg, never joined). A corner found so joins only as the extension's tests
     // allow (its kind, within 0.4 of a step of the continued line in the left view, the right
     // view's fix of the other kind, epipolar, the edge band, the 3D line's continuation, every
-    // lattice neighbour's edge). The small ring takes 3/4 of it, as it does of xcorner's
+    // lattice neighbour's edge). 150, not 300: where the row also turns away from the lamp its
+    // lit squares go dim and narrow, and the right view's response there was 134-213 on stress
+    // seed 22 (the row at 68 deg, found in the left view, joined only 12 frames later); with 150
+    // seeds 21 and 22 meet their targets and identity errors stay 0 on seeds 1-48 and the named
+    // scenarios. The small ring takes 3/4 of it, as it does of xcorner's
     // (xcorner_params_for_ring_radius). Tracking keeps xcorner's threshold: a lower one there
     // made one-view estimates worse where a sleeve closes on itself.
-    int32_t extension_min_response = 300;
+    int32_t extension_min_response = 150;
     // Precision (issue 16, item 4): a corner triangulated in both views whose predicted error is
     // above this goes out in state 1, measured at reduced precision, instead of state 0: at
     // grazing angles, and on a noisy or blurred take (the prediction learns the take's own
