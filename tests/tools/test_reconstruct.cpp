@@ -152,4 +152,24 @@ TEST_F(ReconstructCommand, RestPoseWithoutFabricFails) {
     EXPECT_NE(missing.output.find("nope"), std::string::npos) << missing.output;
 }
 
+// A number out of range is refused at parsing, before any take is read, with the option, the
+// bound and the value (CLI11's own checks printed DBL_MAX written out in full as the bound).
+TEST(ReconstructOptions, OutOfRangeNumbersAreRefusedPlainly) {
+    struct Case {
+        std::string args, message;
+    };
+    const Case cases[] = {
+        {"--state0-max-error -1", "--state0-max-error: must be a number >= 0 [mm], got '-1'"},
+        {"--validity-c 0", "--validity-c: must be a number > 0, got '0'"},
+        {"--frames -3", "--frames: must be a number >= 0, got '-3'"},
+        {"--validity-c abc", "--validity-c: must be a number > 0, got 'abc'"},
+    };
+    for (const Case& c : cases) {
+        const ProgramRun run = run_skincap("reconstruct --take nowhere --out nowhere " + c.args);
+        EXPECT_NE(run.exit_code, 0) << c.args << "\n" << run.output;
+        EXPECT_NE(run.output.find(c.message), std::string::npos) << c.args << "\n" << run.output;
+        EXPECT_EQ(run.output.find("17976931348623157"), std::string::npos) << run.output;
+    }
+}
+
 }  // namespace

@@ -164,15 +164,7 @@ Command register_calibrate(CLI::App& app) {
     sub->add_option("--square", args->square_mm,
                     "Side of a chessboard square [mm]; T in calib.yml is in this unit")
         ->required()
-        ->check(CLI::Validator(
-            [](std::string& v) {
-                // CLI::PositiveNumber's message prints DBL_MAX in full; say it plainly.
-                char* end = nullptr;
-                const double mm = std::strtod(v.c_str(), &end);
-                const bool ok = end != v.c_str() && *end == '\0' && std::isfinite(mm) && mm > 0.0;
-                return ok ? std::string() : "must be a number > 0 [mm], got '" + v + "'";
-            },
-            "MM", "square"));
+        ->check(number_above_zero(false, " [mm]"));
     sub->add_option("--out", args->out, "Output calib.yml")->required();
     sub->add_flag("--force", args->force, "Overwrite --out if it exists");
     return Command{sub, [args] { return run_calibrate(*args); }};

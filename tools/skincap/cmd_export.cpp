@@ -201,7 +201,7 @@ Command register_export(CLI::App& app) {
     sub->add_option(
            "--fps", args->fps,
            "Frame rate [Hz] (default: the trigger's, from sequence.yml, else the capture times)")
-        ->check(CLI::PositiveNumber);
+        ->check(number_above_zero(false, " [Hz]"));
     sub->add_option("--target", args->target,
                     "Target skeleton: register and scale to its joints (docs/rig-format.md)");
     sub->add_option("--subdiv-levels", args->levels, "Catmull-Clark levels of the preview")

@@ -273,9 +273,9 @@ Command register_reconstruct(CLI::App& app) {
     sub->add_option("--rest-model", args->rest_model,
                     "Use this saved rest model instead of frame 0");
     sub->add_option("--validity-c", args->validity_c, "Validity criterion's c (paper eq. 1)")
-        ->check(CLI::PositiveNumber);
+        ->check(number_above_zero(false, ""));
     sub->add_option("--frames", args->frames, "Only the first N frames")
-        ->check(CLI::NonNegativeNumber);
+        ->check(number_above_zero(true, ""));
     sub->add_flag("--affine-search", args->affine_search,
                   "Look for corners at 55-80 degrees, whose squares the image squeezes, with the "
                   "search adapted to the foreshortening (more of a turning sleeve's edge, less "
@@ -284,7 +284,7 @@ Command register_reconstruct(CLI::App& app) {
                     "A corner triangulated in both views whose predicted error is above this goes "
                     "out in state 1 (measured, reduced precision) instead of state 0; 0: never "
                     "[mm] (TrackerParams::state0_max_error_mm)")
-        ->check(CLI::NonNegativeNumber)
+        ->check(number_above_zero(true, " [mm]"))
         ->capture_default_str();
     sub->add_flag("--force", args->force, "Replace existing output folders");
     return {sub, [args] { return run(*args); }};

@@ -346,8 +346,9 @@ Command register_recv(CLI::App& app) {
     sub->add_option("--out", args->out, "Output folder for frame_NNNNNN.ply and summary.json")
         ->required();
     sub->add_option("--frames", args->frames, "Stop after N frames written")
-        ->check(CLI::NonNegativeNumber);
-    sub->add_option("--seconds", args->seconds, "Stop after S seconds")->check(CLI::PositiveNumber);
+        ->check(number_above_zero(true, ""));
+    sub->add_option("--seconds", args->seconds, "Stop after S seconds")
+        ->check(number_above_zero(false, " [s]"));
     sub->add_option("--interface", args->interface_address,
                     "Multicast: IPv4 address of the interface to join the group on");
     sub->add_option("--record", args->record,

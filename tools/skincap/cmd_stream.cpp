@@ -149,7 +149,7 @@ Command register_stream(CLI::App& app) {
         ->check(CLI::Range(net::kMinMaxPayloadBytes, net::kMaxPayloadBytesLimit));
     sub->add_option("--box-name", args->box_name, "Name in the announce packets");
     sub->add_option("--frames", args->frames, "Only the first N frames")
-        ->check(CLI::NonNegativeNumber);
+        ->check(number_above_zero(true, ""));
     return {sub, [args] { return run(*args); }};
 }
 
