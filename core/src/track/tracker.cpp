@@ -1282,13 +1282,17 @@ void Tracker::Impl::validate() {
         // projection in both views, within a fraction of a square in the image: the estimate's
         // depth can be off by more than the 3D tests allow (a patch seen in one view only), but
         // a corner of the same kind is a square or more away in each image.
-        bool near_px = vt.state_last[i] == 1 && vt.unmeasured[i] == 0;
-        for (int v = 0; v < 2 && near_px; ++v) {
-            const float sq = short_px[size_t(v)][i];
-            near_px = std::isfinite(sq) &&
+        auto near_prediction_px = [&] {
+            for (int v = 0; v < 2; ++v) {
+                const float sq = short_px[size_t(v)][i];
+                if (!(std::isfinite(sq) &&
                       cv::norm(vt.view[size_t(v)].px[i] - cur.view[size_t(v)].pred_px[i]) <=
-                          kRefindImageFraction * sq;
-        }
+                          kRefindImageFraction * sq))
+                    return false;
+            }
+            return true;
+        };
+        const bool near_px = vt.state_last[i] == 1 && vt.unmeasured[i] == 0 && near_prediction_px();
         // A corner with no neighbour to check it by that was interpolated for a frame or two, or
         // estimated on its ray in one view (its squares or the neighbours' cut by an occluder's
         // edge), and is found again close to the estimate, which drifted for only that long: a
@@ -1302,14 +1306,9 @@ void Tracker::Impl::validate() {
         // of its shortest edge in each image. A corner of the same kind is a diagonal away, so
         // only an estimate off by more than a square could be found so (the occluder or the turn
         // hid it for longer than a brief gap: the estimate followed its lattice meanwhile).
-        bool agrees_estimate = (vt.state_last[i] == 1 || vt.state_last[i] == 2) &&
-                               vt.unmeasured[i] <= kEstimateGapFrames && jump < 0.25 * mu;
-        for (int v = 0; v < 2 && agrees_estimate; ++v) {
-            const float sq = short_px[size_t(v)][i];
-            agrees_estimate = std::isfinite(sq) &&
-                              cv::norm(vt.view[size_t(v)].px[i] - cur.view[size_t(v)].pred_px[i]) <=
-                                  kRefindImageFraction * sq;
-        }
+        const bool agrees_estimate = (vt.state_last[i] == 1 || vt.state_last[i] == 2) &&
+                                     vt.unmeasured[i] <= kEstimateGapFrames && jump < 0.25 * mu &&
+                                     near_prediction_px();
         // Such a corner may also be checked only by edges that are too long for the band and
         // have no recent length of their own nor a parallel one (the stretch of a flexing elbow
         // under an occluder), when an anchored neighbour holds it.
