@@ -246,21 +246,19 @@ TEST(Tracker, IsolatedCornerFoundAgainAfterAShortGapIsReported) {
 // did (through the CLI, 120 frames: 70.2 % at 60-70 deg before, 83.2 % with 300, 90.4 % with
 // 150: with 300 the next row, its right view's responses 134-213, joined 12 frames late).
 TEST(Tracker, RowTurningFromTheLightJoins) {
+    // (With 600, measured when 300 was chosen: 60-70 deg 0.4589, 70-75 deg 0.3157 over these 30
+    // frames; 300 is the run compared here.)
     const TrackRun r = track_scenario(Scenario::stress, 30, 22);
-    TrackerParams strict, half;
-    strict.extension_min_response = strict.xcorner.min_response;
+    TrackerParams half;
     half.extension_min_response = 300;
-    const TrackRun before = track_scenario(Scenario::stress, 30, 22, strict);
     const TrackRun at300 = track_scenario(Scenario::stress, 30, 22, half);
     const auto& b = r.score.by_angle;
-    const auto& b0 = before.score.by_angle;
     const auto& b3 = at300.score.by_angle;
     std::printf(
-        "stress seed 22, 30 frames: 60-70 deg %.4f (with 600: %.4f, 300: %.4f), 70-75 deg %.4f "
-        "(%.4f, %.4f); state-0 RMSE 60-70 %.4f (%.4f), 70-75 %.4f (%.4f) mm\n",
-        b[2].mean_share(), b0[2].mean_share(), b3[2].mean_share(), b[3].mean_share(),
-        b0[3].mean_share(), b3[3].mean_share(), b[2].rmse_mm(), b0[2].rmse_mm(), b[3].rmse_mm(),
-        b0[3].rmse_mm());
+        "stress seed 22, 30 frames: 60-70 deg %.4f (with 300: %.4f), 70-75 deg %.4f (%.4f); "
+        "state-0 RMSE 60-70 %.4f (%.4f), 70-75 %.4f (%.4f) mm\n",
+        b[2].mean_share(), b3[2].mean_share(), b[3].mean_share(), b3[3].mean_share(),
+        b[2].rmse_mm(), b3[2].rmse_mm(), b[3].rmse_mm(), b3[3].rmse_mm());
     // (30 frames with 150: 60-70 deg 0.7339 against 0.7292 with 300, 70-75 deg 0.8832 against
     // 0.8436.)
     EXPECT_GE(b[2].mean_share(), b3[2].mean_share());
