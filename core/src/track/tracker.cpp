@@ -984,15 +984,18 @@ void Tracker::Impl::predict() {
     // estimate lags by a frame's motion, and a corner found again as an occluder uncovers it is
     // looked for where it was (an arm accelerating through 16 px a frame left a whole lattice
     // behind an occluder's edge, stress seed 38).
+    auto carried = [&](size_t i) {
+        return !vt.has_motion[i] && vt.state_last[i] == 2 && vt.unmeasured[i] <= kEstimateGapFrames;
+    };
+    bool any = false;
+    for (size_t i = 0; i < n && !any; ++i)
+        any = carried(i);
     cv::Matx33d R;
     cv::Vec3d t;
-    if (lattice_motion(R, t)) {
+    if (any && lattice_motion(R, t)) {
         for (size_t i = 0; i < n; ++i) {
-            if (vt.has_motion[i] || vt.state_last[i] != 2 || vt.unmeasured[i] > kEstimateGapFrames)
-                continue;
-            const cv::Vec3d p(vt.pos_last_mm[i].x, vt.pos_last_mm[i].y, vt.pos_last_mm[i].z);
-            const cv::Vec3d q = R * p + t;
-            cur.pos_pred_mm[i] = cv::Point3d(q[0], q[1], q[2]);
+            if (carried(i))
+                cur.pos_pred_mm[i] = cv::Point3d(R * cv::Vec3d(vt.pos_last_mm[i]) + t);
         }
     }
     predict_facing();
@@ -1007,8 +1010,8 @@ bool Tracker::Impl::lattice_motion(cv::Matx33d& R, cv::Vec3d& t) const {
     for (size_t i = 0; i < n; ++i) {
         if (!vt.has_motion[i])
             continue;
-        ca += cv::Vec3d(vt.pos_prev_mm[i].x, vt.pos_prev_mm[i].y, vt.pos_prev_mm[i].z);
-        cb += cv::Vec3d(vt.pos_last_mm[i].x, vt.pos_last_mm[i].y, vt.pos_last_mm[i].z);
+        ca += cv::Vec3d(vt.pos_prev_mm[i]);
+        cb += cv::Vec3d(vt.pos_last_mm[i]);
         ++m;
     }
     if (m < kMotionMinCorners)
@@ -1019,11 +1022,7 @@ bool Tracker::Impl::lattice_motion(cv::Matx33d& R, cv::Vec3d& t) const {
     for (size_t i = 0; i < n; ++i) {
         if (!vt.has_motion[i])
             continue;
-        const cv::Vec3d a =
-            cv::Vec3d(vt.pos_prev_mm[i].x, vt.pos_prev_mm[i].y, vt.pos_prev_mm[i].z) - ca;
-        const cv::Vec3d b =
-            cv::Vec3d(vt.pos_last_mm[i].x, vt.pos_last_mm[i].y, vt.pos_last_mm[i].z) - cb;
-        H += a * b.t();
+        H += (cv::Vec3d(vt.pos_prev_mm[i]) - ca) * (cv::Vec3d(vt.pos_last_mm[i]) - cb).t();
     }
     cv::Matx33d U, Vt;
     cv::Matx31d w;
@@ -1192,6 +1191,7 @@ void Tracker::Impl::validate() {
     for (size_t i = 0; i < n; ++i)
         anchored[i] = cur.triangulated[i] && vt.state_last[i] == 0 && vt.has_motion[i] &&
                       dist(cur.pos_tri_mm[i], cur.pos_pred_mm[i]) < 0.5 * mu;
+    const double band2 = 2.0 * prm.validity_c * sigma;  // stretch_fails below
     for (size_t i = 0; i < n; ++i) {
         if (!cur.triangulated[i])
             continue;
@@ -1216,7 +1216,6 @@ void Tracker::Impl::validate() {
             if (!edge_ok(d, last) && (last > 0.f || !stretched_edge_ok(d, parallel_len(i, k)))) {
                 const bool counted = !(anchored[i] && !anchored[size_t(j)]);
                 fails += counted;
-                const double band2 = 2.0 * prm.validity_c * sigma;
                 stretch_fails += counted && last <= 0.f && d >= mu - band2 && d <= mu + band2;
             }
         }
