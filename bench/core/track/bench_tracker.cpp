@@ -16,9 +16,12 @@
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
+#include <array>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include <opencv2/calib3d.hpp>
@@ -87,11 +90,26 @@ const Data& data() {
     return *d;
 }
 
+// The tracker's own stage times (Tracker::track's stage_ns), so that a change in the per-frame
+// cost can be traced to its stage: counters refine_ms ... extend_ms, mean per frame (refine_ms
+// includes the prediction; what follows the extension, keeping the images, grading the precision
+// and the report, is the rest of the frame's time).
+class SteadyClock : public StageClock {
+  public:
+    int64_t now_ns() override {
+        return std::chrono::duration_cast<std::chrono::nanoseconds>(
+                   std::chrono::steady_clock::now().time_since_epoch())
+            .count();
+    }
+};
+
 void track_frames(benchmark::State& state, const std::vector<cv::Mat>& left,
                   const std::vector<cv::Mat>& right, const TrackerParams& prm = {}) {
     const Data& d = data();
     std::unique_ptr<Tracker> tracker;
     MeshFrame mesh;
+    SteadyClock clock;
+    std::array<int64_t, kTrackStages> stage_ns{}, stage_sum_ns{};
     int f = 0;
     uint64_t state0 = 0, estimated = 0, frames = 0;
     for (auto _ : state) {
@@ -101,8 +119,11 @@ void track_frames(benchmark::State& state, const std::vector<cv::Mat>& left,
             tracker = std::move(created.value());
             state.ResumeTiming();
         }
-        if (!tracker->track(left[size_t(f)], right[size_t(f)], uint64_t(f), 0, mesh))
+        if (!tracker->track(left[size_t(f)], right[size_t(f)], uint64_t(f), 0, mesh, &clock,
+                            &stage_ns))
             state.SkipWithError("track");
+        for (int s = 0; s < kTrackStages; ++s)
+            stage_sum_ns[size_t(s)] += stage_ns[size_t(s)];
         state0 += mesh.report.state_counts[0];
         estimated += mesh.report.state_counts[1] + mesh.report.state_counts[2];
         ++frames;
@@ -111,6 +132,9 @@ void track_frames(benchmark::State& state, const std::vector<cv::Mat>& left,
     state.counters["corners"] = double(d.rest.topology->vertex_count());
     state.counters["state0_per_frame"] = double(state0) / double(frames);
     state.counters["state12_per_frame"] = double(estimated) / double(frames);
+    for (int s = 0; s < kTrackStages; ++s)
+        state.counters[std::string(track_stage_name(TrackStage(s))) + "_ms"] =
+            double(stage_sum_ns[size_t(s)]) * 1e-6 / double(frames);
 }
 
 void BM_CoreTrackStereoFrame(benchmark::State& state) {

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <string>
 
 #include <Eigen/Cholesky>
@@ -161,10 +162,21 @@ Status validate(const OneViewProblem& p) {
         if (!finite3(b.target_mm) || !std::isfinite(b.weight) || !(b.weight >= 0))
             return bad(name + ": target or weight not finite (weight must be >= 0)");
     }
+    // A bend whose other two ends are fixed pins its unknown's depth by itself (its residual is
+    // linear in that depth): with it one edge is enough.
+    std::vector<uint8_t> pinned(size_t(n), 0);
+    for (const OneViewBend& b : p.bends) {
+        if (b.weight > 0 && int(b.fixed[0]) + int(b.fixed[1]) + int(b.fixed[2]) == 2) {
+            for (int q = 0; q < 3; ++q)
+                if (!b.fixed[q])
+                    pinned[size_t(b.idx[q])] = 1;
+        }
+    }
     for (int i = 0; i < n; ++i)
-        if (degree[i] < 2)
+        if (degree[i] < 2 - int(pinned[size_t(i)]) || degree[i] < 1)
             return bad("unknown " + std::to_string(i) + " has " + std::to_string(degree[i]) +
-                       " edge(s); its depth needs at least two");
+                       " edge(s); its depth needs at least two, or one and a bend to two fixed"
+                       " corners");
     return {};
 }
 

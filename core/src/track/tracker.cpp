@@ -360,7 +360,9 @@ struct Tracker::Impl {
     std::vector<uchar> lk_status;
     std::vector<float> lk_err, vx, vy;
     std::vector<int> unknown_of, comp;
-    std::vector<int8_t> ov_view;
+    std::vector<int8_t> ov_view,
+        ov_first;                 // estimate_occluded: the view per corner, before pruning
+    std::vector<uint8_t> pinned;  // estimate_occluded: held by one edge and its bend
     std::vector<size_t> cand, stack, members, guide_idx;  // scratch of the occlusion stage
     std::vector<cv::Point3d> guide_pts;
     std::vector<cv::Point2f> guide_at;
@@ -1656,6 +1658,7 @@ void Tracker::Impl::estimate_occluded(const MeshTopology& T, size_t n) {
     }
     // Unknowns need two edges (to valid corners or to other unknowns); drop the rest until stable.
     unknown_of.assign(n, -1);
+    ov_first = ov_view;
     bool changed = true;
     while (changed) {
         changed = false;
@@ -1673,6 +1676,51 @@ void Tracker::Impl::estimate_occluded(const MeshTopology& T, size_t n) {
                 ov_view[i] = -1, changed = true;
         }
     }
+    // A corner left with one edge, to a valid corner whose grid line goes on through another
+    // valid one: the bend of those three (added below) pins its depth. It is solved on its own
+    // (pinned): joined to other unknowns, a row of such corners could slide along its rays
+    // together, every edge kept (seen 10 mm off at 80 degrees).
+    pinned.assign(n, 0);
+    auto line_goes_on = [&](size_t i, int k) {
+        const int32_t j = T.neighbours[i][size_t(k)];
+        if (j < 0 || cur.state[size_t(j)] != 0 || vt.state_last[size_t(j)] > 2)
+            return false;
+        const int32_t j2 = T.neighbours[size_t(j)][size_t(k)];
+        return j2 >= 0 && cur.state[size_t(j2)] == 0 && vt.state_last[size_t(j2)] <= 2;
+    };
+    if (prm.one_view_bend_weight > 0) {
+        for (size_t i : cand) {
+            if (ov_view[i] >= 0 || ov_first[i] < 0)
+                continue;
+            int edges = 0, last = -1;
+            for (int k = 0; k < 4; ++k) {
+                const int32_t j = T.neighbours[i][size_t(k)];
+                if (j >= 0 && (cur.state[size_t(j)] == 0 || ov_view[size_t(j)] >= 0) &&
+                    last_len_ok(i, size_t(j)))
+                    ++edges, last = k;
+            }
+            // (Measured last frame: its line's last bend, the test below, is then a measurement.)
+            if (edges == 1 && vt.state_last[i] <= 1 &&
+                cur.state[size_t(T.neighbours[i][size_t(last)])] == 0 && line_goes_on(i, last))
+                ov_view[i] = ov_first[i], pinned[i] = 1;
+        }
+    }
+    // Such a corner meets its one edge's length wherever its ray passes near; only the bend says
+    // whether its image point is right. Kept where it continues its grid line as the line curved
+    // last frame, within what an edge may change in a frame.
+    auto continues_line = [&](size_t i, const cv::Point3d& x) {
+        for (int k = 0; k < 4; ++k) {
+            if (!line_goes_on(i, k))
+                continue;
+            const size_t j = size_t(T.neighbours[i][size_t(k)]);
+            const size_t j2 = size_t(T.neighbours[j][size_t(k)]);
+            const cv::Point3d bend_last =
+                vt.pos_last_mm[i] - 2.0 * vt.pos_last_mm[j] + vt.pos_last_mm[j2];
+            if (dist(x - 2.0 * cur.pos_mm[j] + cur.pos_mm[j2], bend_last) <= prm.max_edge_change_mm)
+                return true;
+        }
+        return false;
+    };
     // Connected groups of unknowns, each one problem.
     comp.assign(n, -1);
     int ncomp = 0;
@@ -1688,8 +1736,8 @@ void Tracker::Impl::estimate_occluded(const MeshTopology& T, size_t n) {
             members.push_back(i);
             for (int k = 0; k < 4; ++k) {
                 const int32_t j = T.neighbours[i][size_t(k)];
-                if (j >= 0 && ov_view[size_t(j)] >= 0 && comp[size_t(j)] < 0 &&
-                    last_len_ok(i, size_t(j))) {
+                if (j >= 0 && ov_view[size_t(j)] >= 0 && comp[size_t(j)] < 0 && !pinned[i] &&
+                    !pinned[size_t(j)] && last_len_ok(i, size_t(j))) {
                     comp[size_t(j)] = ncomp;
                     stack.push_back(size_t(j));
                 }
@@ -1776,6 +1824,9 @@ void Tracker::Impl::estimate_occluded(const MeshTopology& T, size_t n) {
         // fabric can make in a frame).
         if (!sol->converged || sol->max_residual_mm > prm.max_edge_change_mm)
             continue;
+        // A pinned corner (a group of its own): where it continues its grid line.
+        if (pinned[members[0]] && !continues_line(members[0], sol->points_mm[0]))
+            continue;
         // A group with no valid corner to hold it has only its edge lengths to fix its depth
         // (a patch seen in one view, away from the lattice): a tilted patch further along the rays
         // fits them too. It was seen 40 mm off; kept only where it stays near its prediction.
@@ -1803,7 +1854,11 @@ void Tracker::Impl::estimate_occluded(const MeshTopology& T, size_t n) {
         fill_prev[i] = cv::Point3f(vt.pos_last_mm[i]);
         fill_prev_known[i] = vt.state_last[i] <= 1 ? 1 : vt.state_last[i] == 2 ? 2 : 0;
         fill_cur[i] = cv::Point3f(cur.pos_mm[i]);
-        fill_cur_known[i] = cur.state[i] == 0 ? 1 : cur.state[i] == 1 ? 2 : 0;
+        // A pinned estimate (one edge) is reported but holds no hole: on a closed sleeve, filled
+        // from the edge of what is visible, the hidden back followed its error (state-2 RMSE 7-11
+        // -> 18-25 mm over five takes, and one identity error where a corner found again agreed
+        // with such a fill).
+        fill_cur_known[i] = cur.state[i] == 0 ? 1 : cur.state[i] == 1 && !pinned[i] ? 2 : 0;
         holes += cur.state[i] > 1;
     }
     if (holes == 0)

@@ -488,6 +488,46 @@ TEST(OneView, DegenerateProblemsAreErrors) {
     EXPECT_TRUE(empty->converged);
 }
 
+// A corner at the end of what is visible: one edge, to a valid corner whose grid line goes on
+// through another. The edge alone leaves two depths (the sphere cuts the ray twice); the bend of
+// the three (the line's curvature of the last frame) picks one and pins it.
+TEST(OneView, OneEdgeAndABendToTwoFixedCornersPinTheDepth) {
+    // A line of corners along x at 20 mm, bending back in z by 2 mm a square; the unknown is its
+    // third corner, on a ray from a camera 1 m away, slanted so that the sphere cuts it twice.
+    const cv::Point3d x0{0, 0, 1000}, x1{20, 0, 1002}, truth{40, 0, 1006};
+    const cv::Point3d origin{-300, 0, 0};
+    const cv::Vec3d dir = cv::normalize(cv::Vec3d(truth - origin));
+    OneViewProblem p;
+    p.unknowns.push_back({ViewRay{origin, dir}, cv::norm(truth - origin) + 8.0});
+    p.fixed_mm = {x1, x0};
+    p.edges = {{0, 0, true, cv::norm(truth - x1)}};
+    OneViewBend b;
+    b.idx[0] = 0, b.idx[1] = 0, b.idx[2] = 1;  // (unknown, x1, x0)
+    b.fixed[1] = true, b.fixed[2] = true;
+    const cv::Point3d second = truth - 2.0 * x1 + x0;
+    b.target_mm = cv::Vec3d(second.x, second.y, second.z);
+    b.weight = 0.3;
+    p.bends = {b};
+    auto s = solve_one_view(p);
+    ASSERT_TRUE(s.ok()) << s.error().message;
+    EXPECT_TRUE(s->converged);
+    EXPECT_LT(cv::norm(s->points_mm[0] - truth), 1e-6);
+    // The bend decides between the two roots: started past the far one, it still comes back.
+    p.unknowns[0].lambda0 = cv::norm(truth - origin) + 40.0;
+    s = solve_one_view(p);
+    ASSERT_TRUE(s.ok());
+    EXPECT_LT(cv::norm(s->points_mm[0] - truth), 1e-6);
+    // Without the bend's weight, or with a second unknown in it, one edge is not enough.
+    p.bends[0].weight = 0;
+    expect_invalid(p, "unknown 0 has 1 edge");
+    p.bends[0].weight = 0.3;
+    p.unknowns.push_back({ViewRay{{0, 0, 0}, {0, 0, 1}}, 1000});
+    p.edges.push_back({1, 1, true, 20});
+    p.edges.push_back({1, 0, true, 20});
+    p.bends[0].fixed[2] = false, p.bends[0].idx[2] = 1;
+    expect_invalid(p, "unknown 0 has 1 edge");
+}
+
 TEST(OneView, Deterministic) {
     const StereoCalibration c = test_rig();
     Motion m = rigid();

@@ -239,6 +239,16 @@ TEST(Tracker, IsolatedCornerFoundAgainAfterAShortGapIsReported) {
     expect_whole_surface(r.score, "stress seed 4", occluded);
 }
 
+// Seed 19, frame 53: corner (1, 0) at 56 deg is found in the left view only (the sleeve's own
+// curve hides its two lower squares from the right camera), and of its neighbours only one is
+// valid, so it has one edge. An edge alone leaves two depths; the bend of its grid line through
+// that neighbour and the next pins one (Tracker: a pinned one-view estimate). Before, a one-view
+// estimate needed two edges: 97.37 % at <= 60 deg in that frame, the corner interpolated.
+TEST(Tracker, CornerHeldByOneEdgeAndItsLineIsReported) {
+    const TrackRun r = track_scenario(Scenario::stress, 56, 19);
+    expect_whole_surface(r.score, "stress seed 19");
+}
+
 // Seed 22 turns the sleeve's top row away from the cameras and from the lamp at once: at 67-70
 // deg its squares beyond the corners are dark grey on black while those before them are lit, and
 // the ring response of those X's is under the detector's 600. Searched with the extension's

@@ -69,7 +69,9 @@ struct OneViewEdge {
 // Each unknown needs at least two edges (the paper's triangle: a corner of the grid always has two
 // neighbours or more). One edge leaves the depth undetermined (a sphere cuts a ray twice, or a
 // single point of two unknowns slides): solve_one_view() rejects it, naming the unknown; the caller
-// leaves such a corner to hole filling (section 6.4) and solves the rest.
+// leaves such a corner to hole filling (section 6.4) and solves the rest. Beyond the paper, one
+// edge is enough where a bend of positive weight joins the unknown to two fixed corners (the end
+// of a grid line that goes on through valid corners): that bend's residual alone fixes the depth.
 // Bending (not in the paper): three consecutive corners a, b, c of a grid line keep their second
 // difference X_a - 2 X_b + X_c near its value of the previous frame (the fabric's curvature
 // changes little in a frame). Where the surface faces the camera, the edge lengths leave a depth
@@ -110,7 +112,8 @@ struct OneViewSolution {
 
 // Errors (invalid_argument, naming the unknown, edge or fixed point): non-finite or zero ray,
 // lambda0 <= 0 or non-finite, an index out of range, an edge from an unknown to itself, a length
-// <= 0 or non-finite, an unknown with fewer than two edges. No unknowns: an empty solution.
+// <= 0 or non-finite, an unknown with fewer than two edges (one, unless a bend pins it, above). No
+// unknowns: an empty solution.
 Result<OneViewSolution> solve_one_view(const OneViewProblem& problem,
                                        const OneViewParams& params = {});
 
