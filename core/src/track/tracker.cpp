@@ -798,8 +798,13 @@ void Tracker::Impl::retry_view(int v, const cv::Mat& img) {
                 cv::resize(img, cur_half, prev_half[size_t(v)].size(), 0, 0, cv::INTER_AREA);
                 for (auto& p : lk_in)
                     p *= 0.5f;
-                cv::calcOpticalFlowPyrLK(prev_half[size_t(v)], cur_half, lk_in, lk_out, lk_status,
-                                         lk_err, cv::Size(21, 21), 2);
+                // Its point is only where the X-corner search looks next (a window of +-4 px):
+                // a tenth of a half-resolution pixel is enough, and 10 steps a level (OpenCV's 30
+                // steps to 0.01 px cost 6.5 ms for the 240 corners a card hid at once).
+                cv::calcOpticalFlowPyrLK(
+                    prev_half[size_t(v)], cur_half, lk_in, lk_out, lk_status, lk_err,
+                    cv::Size(21, 21), 2,
+                    cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 10, 0.1));
                 for (size_t q = 0; q < lk_idx.size(); ++q) {
                     if (!lk_status[q])
                         continue;
