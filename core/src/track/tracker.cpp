@@ -1861,8 +1861,7 @@ void Tracker::Impl::estimate_occluded(const MeshTopology& T, size_t n) {
         fill_cur[i] = cv::Point3f(cur.pos_mm[i]);
         // A pinned estimate (one edge) is reported but holds no hole: on a closed sleeve, filled
         // from the edge of what is visible, the hidden back followed its error (state-2 RMSE 7-11
-        // -> 18-25 mm over five takes, and one identity error where a corner found again agreed
-        // with such a fill).
+        // -> 18-20 mm on four seam takes, 17.7 -> 22.3 mm on a fifth).
         fill_cur_known[i] = cur.state[i] == 0 ? 1 : cur.state[i] == 1 && !pinned[i] ? 2 : 0;
         holes += cur.state[i] > 1;
     }
