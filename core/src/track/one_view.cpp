@@ -173,7 +173,7 @@ Status validate(const OneViewProblem& p) {
         }
     }
     for (int i = 0; i < n; ++i)
-        if (degree[i] < 2 - int(pinned[size_t(i)]) || degree[i] < 1)
+        if (degree[i] < (pinned[size_t(i)] ? 1 : 2))
             return bad("unknown " + std::to_string(i) + " has " + std::to_string(degree[i]) +
                        " edge(s); its depth needs at least two, or one and a bend to two fixed"
                        " corners");
