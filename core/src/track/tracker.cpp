@@ -216,9 +216,10 @@ struct Tracker::Impl {
     // frame, reused between frames).
     struct VertexFrame {
         struct View {
-            std::vector<cv::Point2f> pred_px;     // predicted image point [px] (refine)
-            std::vector<XCornerFix> fix;          // the X-corner search's result there (refine)
-            std::vector<cv::Point2d> normalized;  // px, normalized (undistorted) (triangulate)
+            std::vector<cv::Point2f> pred_px;  // predicted image point [px] (refine)
+            std::vector<XCornerFix> fix;       // the X-corner search's result there (refine)
+            // normalized (undistorted) px where found in both views, else NaN (triangulate)
+            std::vector<cv::Point2d> normalized;
         };
         std::array<View, 2> view;
         std::vector<cv::Point3d> pos_pred_mm;  // 3D prediction, constant velocity [mm] (predict)
@@ -353,6 +354,8 @@ struct Tracker::Impl {
     std::vector<cv::Point2d> proj;
     std::vector<cv::Point2f> retry_pred, lk_in, lk_out;
     std::vector<size_t> retry_idx, lk_idx;
+    std::vector<size_t> both_idx;      // triangulate: found in both views
+    std::vector<cv::Point2d> both_px;  // triangulate: their px in one view, then normalized
     std::vector<uint8_t> queued;
     std::vector<uint8_t> anchored;  // validate: state 0 last frame, found near its prediction
     std::vector<uint8_t> far_only;  // validate: every edge passed, only far from its estimate
@@ -1159,9 +1162,7 @@ void Tracker::Impl::triangulate() {
             w.px_prev[i] = w.px[i];
             w.found[i] = ok;
             w.px[i] = ok ? f.corner.position_px : c.pred_px[i];
-            c.normalized[i] = cv::Point2d(w.px[i]);
         }
-        normalize_points(calib, v, c.normalized);
         for (size_t i = 0; i < n; ++i) {
             if (!w.found[i])
                 continue;
@@ -1174,9 +1175,26 @@ void Tracker::Impl::triangulate() {
             }
         }
     }
+    // Undistorted only where found in both views (the only corners triangulated; the lens model's
+    // iterations cost as much as the triangulation); NaN elsewhere.
+    both_idx.clear();
     for (size_t i = 0; i < n; ++i) {
-        if (!vt.view[0].found[i] || !vt.view[1].found[i])
-            continue;
+        if (vt.view[0].found[i] && vt.view[1].found[i])
+            both_idx.push_back(i);
+    }
+    for (int v = 0; v < 2; ++v) {
+        both_px.resize(both_idx.size());
+        for (size_t q = 0; q < both_idx.size(); ++q)
+            both_px[q] = cv::Point2d(vt.view[size_t(v)].px[both_idx[q]]);
+        normalize_points(calib, v, both_px);
+        auto& out = cur.view[size_t(v)].normalized;
+        std::fill(out.begin(), out.end(),
+                  cv::Point2d(std::numeric_limits<double>::quiet_NaN(),
+                              std::numeric_limits<double>::quiet_NaN()));
+        for (size_t q = 0; q < both_idx.size(); ++q)
+            out[both_idx[q]] = both_px[q];
+    }
+    for (size_t i : both_idx) {
         if (epipolar_px(cur.view[0].normalized[i], cur.view[1].normalized[i]) > prm.max_epipolar_px)
             continue;
         const cv::Point2d x[2] = {cur.view[0].normalized[i], cur.view[1].normalized[i]};
