@@ -264,13 +264,14 @@ struct Tracker::Impl {
     static constexpr double kFloatingJumpFraction = 0.5;
     std::vector<cv::Point3d> ext_pred_mm;  // per proposal: the continued line [mm]
     std::vector<ExtendProposal> ext_props;
-    UvKeySet ext_proposed;                              // uv keys proposed this frame
-    std::array<std::vector<cv::Point2f>, 2> ext_where;  // per view, per proposal: predicted [px]
-    std::vector<XCornerFix> ext_left_fix;               // per proposal: left view search
-    std::vector<size_t> ext_left_ok;                    // proposals the left view found
-    std::vector<cv::Point2f> ext_right_where;           // and their right view predictions [px]
-    std::vector<XCornerFix> ext_right_fix;              // per ext_left_ok: right view search
-    std::vector<cv::Point2d> ext_one;                   // one point to normalize
+    UvKeySet ext_proposed;                                 // uv keys proposed this frame
+    std::array<std::vector<cv::Point2f>, 2> ext_where;     // per view, per proposal: predicted [px]
+    std::vector<XCornerFix> ext_left_fix;                  // per proposal: left view search
+    std::vector<uint8_t> ext_left_loose, ext_right_loose;  // their ext_search looseness
+    std::vector<size_t> ext_left_ok;                       // proposals the left view found
+    std::vector<cv::Point2f> ext_right_where;              // and their right view predictions [px]
+    std::vector<XCornerFix> ext_right_fix;                 // per ext_left_ok: right view search
+    std::vector<cv::Point2d> ext_one;                      // one point to normalize
     // The extension's searches this frame, per view, sorted by key: a pass after one where a
     // corner joined proposes mostly what the last pass searched and found nothing at, and a
     // search is a pure function of the image, the point, the window and the ring.
@@ -293,20 +294,27 @@ struct Tracker::Impl {
     struct SearchMemo {
         SearchKey key;
         XCornerFix fix;
+        uint8_t loose = 0;  // found only with the grazing checks
         bool operator<(const SearchMemo& o) const { return key < o.key; }
     };
     std::array<std::vector<SearchMemo>, 2> ext_memo;
     std::vector<size_t> ext_miss;
     std::vector<cv::Point2f> ext_miss_where;
-    std::vector<uint8_t> ext_miss_radius, ext_miss_small;
+    std::vector<uint8_t> ext_miss_radius, ext_miss_small, ext_miss_grazing, ext_miss_loose;
     std::vector<XCornerFix> ext_miss_fix;
     // Per search of ext_search: the square there in the image (the continued step, and the
-    // corner it continues from's step across), NaN where not known.
+    // corner it continues from's step across), NaN where not known; kGrazing where the line it
+    // continues turns away from the view (turning_away), else 0.
     std::vector<std::array<cv::Point2f, 2>> each_side;
+    std::vector<uint8_t> each_grazing;
+    // Whether proposal p of this extension pass (ext_props), step_px from the corner it
+    // continues in view v's image, is where its line turns away from view v at a grazing angle.
+    bool turning_away(int v, size_t p, float step_px) const;
     // refine_each and small_ring_fallback for the extension's searches in view v (windows and
     // rings in each_radius, each_small), answered from ext_memo where searched this frame.
+    // loose: per search, 1 where only the grazing checks found it.
     bool ext_search(int v, const cv::Mat& img, const std::vector<cv::Point2f>& where,
-                    std::vector<XCornerFix>& out);
+                    std::vector<XCornerFix>& out, std::vector<uint8_t>& loose);
 
     // Which side of the lattice faces the cameras: the sign of (+u step) x (+v step) . (camera -
     // corner) at rest (0 until the first frame). A corner whose predicted surface faces away from
@@ -332,8 +340,11 @@ struct Tracker::Impl {
     // The small ring's checks loosened for a corner turning away
     // (TrackerParams::grazing_above_deg).
     XCornerParams grazing_xc;
-    // The same two with TrackerParams::extension_min_response, for the extension's searches.
-    XCornerParams faint_xc, faint_small_xc;
+    // The same with TrackerParams::extension_min_response, for the extension's searches (the
+    // grazing set where the line it continues turns away from the view; extend_pass).
+    XCornerParams faint_xc, faint_small_xc, faint_grazing_xc;
+    // cos(TrackerParams::grazing_above_deg), cos(grazing_below_deg); equal: never grazing.
+    double grazing_cos[2] = {1, 1};
     // refine_each's per-search flags: which parameter set (kGrazing only with kSmallRing).
     static constexpr uint8_t kSmallRing = 1, kFaint = 2, kGrazing = 4;
     std::array<std::vector<float>, 2> short_px;
@@ -472,11 +483,13 @@ struct Tracker::Impl {
     // the X of a square that turns away is no longer point-symmetric as far out as 7 px before
     // its squares are narrow (a sleeve curves away under the outer ring). faint: kFaint for the
     // extension's searches. grazing: per where[i], kGrazing for a corner turning away (the
-    // member grazing), else 0; null: none is.
+    // member grazing), else 0; null: none is. loose: per where[i], set to 1 where the grazing
+    // checks found the corner (null: not kept).
     template <class ShortSide>
     Status small_ring_fallback(const cv::Mat& img, const std::vector<cv::Point2f>& where,
                                int radius, std::vector<XCornerFix>& fix, ShortSide short_side,
-                               uint8_t faint = 0, const std::vector<uint8_t>* grazing = nullptr) {
+                               uint8_t faint = 0, const std::vector<uint8_t>* grazing = nullptr,
+                               std::vector<uint8_t>* loose = nullptr) {
         fb_idx.clear();
         fb_where.clear();
         fb_radius.clear();
@@ -499,8 +512,11 @@ struct Tracker::Impl {
         if (auto s = refine_each(img, fb_where, fb_radius, fb_small, fb_fix); !s)
             return s;
         for (size_t q = 0; q < fb_idx.size(); ++q) {
-            if (fb_fix[q].found)
-                fix[fb_idx[q]] = fb_fix[q];
+            if (!fb_fix[q].found)
+                continue;
+            fix[fb_idx[q]] = fb_fix[q];
+            if (loose && (fb_small[q] & kGrazing))
+                (*loose)[fb_idx[q]] = 1;
         }
         return {};
     }
@@ -598,6 +614,14 @@ struct Tracker::Impl {
     // out in state 1. The image's localisation precision face-on [px], learnt from the epipolar
     // residuals of the corners triangulated facing both cameras (-1 until the first estimate).
     std::vector<uint8_t> reduced;
+    // Per vertex, this frame: 1 where the extension joined it (or found it again) with a fix that
+    // only the grazing checks accepted in a view; it goes out in state 1 in that frame. Bent
+    // boundaries and half the response place such a fix 0.65-0.98 px from the corner's true
+    // projection (stress seed 17, frame 70, the row at 68-69 deg); stress seed 4's state-0 RMSE at
+    // 70-75 deg went 0.27 -> 0.29 mm with them in state 0 (Tracker test
+    // IsolatedCornerFoundAgainAfterAShortGapIsReported). Tracked corners found so stay state 0 as
+    // graded: in state 1 they took the rest scenario's state-0 coverage to 0.951.
+    std::vector<uint8_t> loose;
     double sigma_px_face_on = -1;
     std::vector<double> grade_samples;
     std::vector<std::array<double, 2>> grade_growth;
@@ -613,7 +637,7 @@ Status Tracker::Impl::refine_each(const cv::Mat& img, const std::vector<cv::Poin
     for (size_t i = 1; i < n && uniform; ++i)
         uniform = radius[i] == radius[0] && small[i] == small[0];
     const XCornerParams* params[8] = {&prm.xcorner, &small_xc,   &faint_xc, &faint_small_xc,
-                                      &prm.xcorner, &grazing_xc, &faint_xc, &grazing_xc};
+                                      &prm.xcorner, &grazing_xc, &faint_xc, &faint_grazing_xc};
     if (n == 0 || uniform)
         return refine_xcorners(img, where, n ? radius[0] : 0, out, *params[n ? small[0] & 7 : 0]);
     out.resize(n);
@@ -890,6 +914,13 @@ Result<std::unique_ptr<Tracker>> Tracker::create(const RestModel& rest,
     m->grazing_xc.max_inner_outer_bend = 5000;
     m->grazing_xc.max_opposite_error = 4000;
     m->grazing_xc.min_response = m->small_xc.min_response / 2;
+    m->faint_grazing_xc = m->grazing_xc;
+    m->faint_grazing_xc.min_response =
+        std::min(m->grazing_xc.min_response, m->faint_small_xc.min_response);
+    if (prm.grazing_above_deg < prm.grazing_below_deg) {
+        m->grazing_cos[0] = std::cos(double(prm.grazing_above_deg) * (CV_PI / 180.0));
+        m->grazing_cos[1] = std::cos(double(prm.grazing_below_deg) * (CV_PI / 180.0));
+    }
     for (int v = 0; v < 2; ++v) {
         const cv::Matx33d R = calib.rotation(v);
         const cv::Vec3d c = -(R.t() * calib.translation_mm(v));
@@ -1109,6 +1140,7 @@ void Tracker::Impl::predict_facing() {
 
 // 1b. Predict each corner in each view and find it again on its X-corner.
 Status Tracker::Impl::refine(const cv::Mat* img[2], uint64_t frame_index) {
+    loose.assign(topo->vertex_count(), 0);
     for (int v = 0; v < 2; ++v) {
         int radius = prm.min_search_radius_px;
         predict_view(v, radius);
@@ -1565,8 +1597,10 @@ void Tracker::Impl::grade_precision(size_t n) {
         // Over about 10 frames: one frame's 16 residuals scatter by a fifth.
         sigma_px_face_on = sigma_px_face_on < 0 ? est : 0.9 * sigma_px_face_on + 0.1 * est;
     }
-    if (sigma_px_face_on < 0)
-        return;  // nothing learnt yet: no grading
+    if (sigma_px_face_on < 0) {
+        reduced = loose;  // nothing learnt yet: only the grazing checks' fixes
+        return;
+    }
     const double f[2] = {0.5 * (calib.M1(0, 0) + calib.M1(1, 1)),
                          0.5 * (calib.M2(0, 0) + calib.M2(1, 1))};
     const double max2 = prm.state0_max_error_mm * prm.state0_max_error_mm;
@@ -1601,6 +1635,7 @@ void Tracker::Impl::grade_precision(size_t n) {
             reduced[i] =
                 e * e > 9 * sigma_px_face_on * sigma_px_face_on * (g[0] * g[0] + g[1] * g[1]);
         }
+        reduced[i] |= loose[i];
     }
 }
 
@@ -1935,37 +1970,45 @@ cv::Point3d continue_arc(const cv::Point3d& x1, const cv::Point3d& x2, const cv:
 }  // namespace
 
 bool Tracker::Impl::ext_search(int v, const cv::Mat& img, const std::vector<cv::Point2f>& where,
-                               std::vector<XCornerFix>& out) {
+                               std::vector<XCornerFix>& out, std::vector<uint8_t>& loose) {
     auto& memo = ext_memo[size_t(v)];
     const size_t m = where.size();
     out.resize(m);
+    loose.assign(m, 0);
     ext_miss.clear();
     ext_miss_where.clear();
     ext_miss_radius.clear();
     ext_miss_small.clear();
+    ext_miss_grazing.clear();
     for (size_t q = 0; q < m; ++q) {
-        const SearchKey k = SearchKey::of(where[q], each_radius[q], each_small[q]);
+        const SearchKey k =
+            SearchKey::of(where[q], each_radius[q], uint8_t(each_small[q] | each_grazing[q]));
         const auto it = std::lower_bound(memo.begin(), memo.end(), SearchMemo{k, {}});
         if (it != memo.end() && it->key == k) {
             out[q] = it->fix;
+            loose[q] = it->loose;
             continue;
         }
         ext_miss.push_back(q);
         ext_miss_where.push_back(where[q]);
         ext_miss_radius.push_back(each_radius[q]);
         ext_miss_small.push_back(each_small[q]);
+        ext_miss_grazing.push_back(each_grazing[q]);
     }
     if (ext_miss.empty())
         return true;
     if (!refine_each(img, ext_miss_where, ext_miss_radius, ext_miss_small, ext_miss_fix))
         return false;
+    ext_miss_loose.assign(ext_miss.size(), 0);
+    for (size_t e = 0; e < ext_miss.size(); ++e)
+        ext_miss_loose[e] = ext_miss_fix[e].found && (ext_miss_small[e] & kGrazing);
     // The fallback's window allows about the square the first window did.
     if (!small_ring_fallback(
             img, ext_miss_where, prm.max_search_radius_px, ext_miss_fix,
             [&](size_t q) {
                 return ext_miss_small[q] & kSmallRing ? 0.f : float(2 * ext_miss_radius[q]);
             },
-            kFaint))
+            kFaint, &ext_miss_grazing, &ext_miss_loose))
         return false;
     // Where neither ring found it, the search adapted to the foreshortening, as for the
     // tracked corners.
@@ -1985,13 +2028,53 @@ bool Tracker::Impl::ext_search(int v, const cv::Mat& img, const std::vector<cv::
     }
     for (size_t e = 0; e < ext_miss.size(); ++e) {
         out[ext_miss[e]] = ext_miss_fix[e];
-        memo.push_back({SearchKey::of(ext_miss_where[e], ext_miss_radius[e], ext_miss_small[e]),
-                        ext_miss_fix[e]});
+        loose[ext_miss[e]] = ext_miss_loose[e];
+        memo.push_back({SearchKey::of(ext_miss_where[e], ext_miss_radius[e],
+                                      uint8_t(ext_miss_small[e] | ext_miss_grazing[e])),
+                        ext_miss_fix[e], ext_miss_loose[e]});
     }
     // A whole sort, not a merge: std::inplace_merge takes a temporary buffer (an allocation per
     // frame); the memo holds a few hundred searches.
     std::sort(memo.begin(), memo.end());
     return true;
+}
+
+// A row that comes back into view round the sleeve at 60-70 deg is dark where it turns from the
+// lamp and its far squares are narrow, as a tracked corner turning away is (grazing_xc): on stress
+// seed 17 a row at 67-70 deg, found by the grazing checks at its true projections, waited 13
+// frames for the strict ones. The extension's searches take the grazing checks where the line
+// they continue turns away from the view between TrackerParams::grazing_above_deg and
+// grazing_below_deg:
+// - the continued step's 3D direction at least grazing_above_deg from square to the line of
+//   sight (its image is foreshortened by the cosine of that);
+// - shorter in the image than the step before it: a line turning towards the view is not
+//   turning away (from a corner at 60 deg to one at 34 on stress seed 2, the looser checks took
+//   a junction of the occluder's edge, 7 mm off);
+// - the tangent at the new corner (half a step on along the arc) within grazing_below_deg: past
+//   it, at 73-76 deg, the seam scenario's closing sleeve took junctions whose fill drifted
+//   165-188 mm, and a corner 6 mm off joined at 86 deg on the rest scenario.
+bool Tracker::Impl::turning_away(int v, size_t p, float step_px) const {
+    if (!(grazing_cos[0] > grazing_cos[1]))
+        return false;
+    const MeshTopology& T = *topo;
+    const ExtendProposal& pr = ext_props[p];
+    const cv::Point3d& X1 = vt.pos_last_mm[pr.from];
+    const cv::Vec3d t(ext_pred_mm[p] - X1);
+    const cv::Vec3d ray(ext_pred_mm[p] - centre_mm[size_t(v)]);
+    const double lt = cv::norm(t), lr = cv::norm(ray);
+    if (!(lt > 0 && lr > 0) || !(cv::norm(t.cross(ray)) < grazing_cos[0] * lt * lr))
+        return false;
+    int dir = 0;  // of the step from the corner it continues from
+    while (dir < 3 && key(T.grid_uv[pr.from] + kStep[dir]) != key(pr.uv))
+        ++dir;
+    const int32_t back = T.neighbours[pr.from][size_t((dir + 2) % 4)];
+    const auto& w = vt.view[size_t(v)];
+    if (back < 0 || !w.found[size_t(back)] ||
+        !(step_px < float(cv::norm(w.px[pr.from] - w.px[size_t(back)]))))
+        return false;
+    const cv::Vec3d tn = 1.5 * t - 0.5 * cv::Vec3d(X1 - vt.pos_last_mm[size_t(back)]);
+    const double ln = cv::norm(tn);
+    return ln > 0 && cv::norm(tn.cross(ray)) >= grazing_cos[1] * ln * lr;
 }
 
 size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
@@ -2084,6 +2167,7 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
         each_radius.resize(m);
         each_small.resize(m);
         each_side.resize(m);
+        each_grazing.resize(m);
         for (size_t q = 0; q < m; ++q) {
             const size_t p = subset ? (*subset)[q] : q;
             const size_t from = props[p].from;
@@ -2108,14 +2192,16 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
             const float across = shortest_edge_px(v, from);
             if (across < side)
                 side = across;
-            each_small[q] = uint8_t((small_squares(side) ? kSmallRing : 0) | kFaint);
+            each_grazing[q] = turning_away(v, p, step) ? kGrazing : uint8_t{0};
+            each_small[q] =
+                uint8_t((small_squares(side) ? kSmallRing | each_grazing[q] : 0) | kFaint);
             each_radius[q] =
                 uint8_t(std::clamp(int(std::ceil(0.34f * step)), 2, prm.max_search_radius_px));
         }
     };
     windows(0, nullptr);
     auto& left_fx = ext_left_fix;
-    if (!ext_search(0, *img[0], where[0], left_fx))
+    if (!ext_search(0, *img[0], where[0], left_fx, ext_left_loose))
         return 0;
     auto& left_ok = ext_left_ok;
     auto& right_where = ext_right_where;
@@ -2141,7 +2227,7 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
         return 0;
     auto& right_fx = ext_right_fix;
     windows(1, &left_ok);
-    if (!ext_search(1, *img[1], right_where, right_fx))
+    if (!ext_search(1, *img[1], right_where, right_fx, ext_right_loose))
         return 0;
     // Copied only when a corner joins (the lattice grows: a new topology is made anyway).
     std::vector<cv::Point2i> grid;
@@ -2221,6 +2307,7 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
             const size_t j = size_t(props[p].refind);
             vt.refound(j, X, at, angle);
             cur.state[j] = 0;
+            loose[j] = ext_left_loose[p] | ext_right_loose[q];
             cur.pos_mm[j] = X;
             cur.valid[j] = 1;  // a border corner for the next pass
             ++refound;
@@ -2233,6 +2320,7 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
         index_of[key(props[p].uv)] = vt.pos_last_mm.size();
         add_vertex(X, at, polarity, angle);
         cur.valid.push_back(1);  // a border corner for the next pass
+        loose.push_back(ext_left_loose[p] | ext_right_loose[q]);
     }
     if (grid.empty())
         return refound;

@@ -109,21 +109,31 @@ TrackRun track_scenario(Scenario scenario, int frames, uint64_t seed = 3,
 // Issue 16's targets: the whole visible suit reported, by viewing angle (the larger of the two
 // views), new corners joining at once, with no identity error and state-0 precision by band.
 // Where a target is not met, the test holds the code to what it measures (named at the call).
+// The issue's precision target beyond 60 deg is for 60-75 deg as one band (as accuracy.sh reads
+// it); each of its two parts is held too, 70-75 deg (few state-0 corners, the least precise) a
+// little looser.
 struct SurfaceBounds {
     double share_60 = 0.995, worst_60 = 0.98;
     double share_60_70 = 0.90, share_70_75 = 0.50;
-    double rmse_60_mm = 0.1, rmse_60_70_mm = 0.3, rmse_70_75_mm = 0.3;
+    double rmse_60_mm = 0.1, rmse_60_75_mm = 0.3, rmse_60_70_mm = 0.3, rmse_70_75_mm = 0.35;
 };
+
+// State-0 RMSE over 60-75 deg, both bands pooled (0 without a state-0 corner there).
+double rmse_60_75_mm(const ScoreSummary& s) {
+    const auto& b = s.by_angle;
+    const uint64_t n = b[2].state0_scored + b[3].state0_scored;
+    return n ? std::sqrt((b[2].state0_sum2_mm2 + b[3].state0_sum2_mm2) / double(n)) : 0;
+}
 
 void expect_whole_surface(const ScoreSummary& s, const std::string& name,
                           const SurfaceBounds& bound = {}) {
     const auto& b = s.by_angle;  // <=45, 45-60, 60-70, 70-75, <=60
     std::printf(
         "%s: <=60 %.4f (worst %.4f), 60-70 %.4f, 70-75 %.4f; join delay %.3f (max %llu, "
-        "never %llu); RMSE <=60 %.4f, 60-70 %.4f, 70-75 %.4f mm\n",
+        "never %llu); RMSE <=60 %.4f, 60-70 %.4f, 70-75 %.4f, 60-75 %.4f mm\n",
         name.c_str(), b[4].mean_share(), b[4].worst, b[2].mean_share(), b[3].mean_share(),
         s.join_delay_mean(), (unsigned long long)s.join_delay_max, (unsigned long long)s.join_never,
-        b[4].rmse_mm(), b[2].rmse_mm(), b[3].rmse_mm());
+        b[4].rmse_mm(), b[2].rmse_mm(), b[3].rmse_mm(), rmse_60_75_mm(s));
     EXPECT_GT(b[4].visible, 0u) << name;
     EXPECT_GE(b[4].mean_share(), bound.share_60) << name;
     EXPECT_GE(b[4].worst, bound.worst_60) << name;
@@ -134,6 +144,7 @@ void expect_whole_surface(const ScoreSummary& s, const std::string& name,
     EXPECT_LE(b[4].rmse_mm(), bound.rmse_60_mm) << name;
     EXPECT_LE(b[2].rmse_mm(), bound.rmse_60_70_mm) << name;
     EXPECT_LE(b[3].rmse_mm(), bound.rmse_70_75_mm) << name;
+    EXPECT_LE(rmse_60_75_mm(s), bound.rmse_60_75_mm) << name;
 }
 
 // The accuracy table of scripts/accuracy.sh runs 240 frames; 90 keep the test short. Bounds
@@ -231,12 +242,10 @@ TEST(Tracker, StretchedFabricJoinsAndStays) {
 // (an isolated corner needed two measured frames of its own): 96.15 % in the worst frame at
 // <= 60 deg (frame 69), with that corner interpolated for 4 frames while in plain view.
 TEST(Tracker, IsolatedCornerFoundAgainAfterAShortGapIsReported) {
+    // (60-70 and 70-75 deg met their targets here only once the extension took the grazing
+    // checks: 0.9073 and 0.4731 before, 0.9572 and 0.5823 after, over these 75 frames.)
     const TrackRun r = track_scenario(Scenario::stress, 75, 4);
-    SurfaceBounds occluded;
-    // 60-70 and 70-75 deg miss the targets on this seed (measured on 120 frames: 85.8 and
-    // 41.8 %); this test holds the worst frame.
-    occluded.share_60_70 = 0.80, occluded.share_70_75 = 0.35;
-    expect_whole_surface(r.score, "stress seed 4", occluded);
+    expect_whole_surface(r.score, "stress seed 4");
 }
 
 // Seed 19, frame 53: corner (1, 0) at 56 deg is found in the left view only (the sleeve's own
@@ -306,6 +315,26 @@ TEST(Tracker, CornersTurningAwayAreFollowed) {
         EXPECT_GE(b[3].mean_share(), b0[3].mean_share() + 0.05) << seed;
         EXPECT_LE(b[4].rmse_mm(), 0.1) << seed;
     }
+}
+
+// Seed 18 turns rows back into view round the sleeve at 60-70 deg: dark where they turn from the
+// lamp, their squares beyond the corners narrow, as a tracked corner turning away is. Searched by
+// the extension with the strict checks they waited (here, 30 frames: 60-70 deg 0.8476, 70-75 deg
+// 0.2994); with the grazing checks where the line the extension continues turns away
+// (Tracker::Impl::turning_away), 0.9271 and 0.4806.
+TEST(Tracker, RowComingBackAtAGrazingAngleJoins) {
+    const TrackRun r = track_scenario(Scenario::stress, 30, 18);
+    const auto& b = r.score.by_angle;
+    std::printf(
+        "stress seed 18, 30 frames: 60-70 deg %.4f, 70-75 deg %.4f; state-0 RMSE <= 60 deg "
+        "%.4f, 60-70 %.4f mm; state 1 RMSE %.3f max %.3f mm\n",
+        b[2].mean_share(), b[3].mean_share(), b[4].rmse_mm(), b[2].rmse_mm(),
+        r.score.state[1].rmse_mm, r.score.state[1].max_mm);
+    EXPECT_EQ(r.score.identity_errors, 0u);
+    EXPECT_GE(b[2].mean_share(), 0.91);
+    EXPECT_GE(b[3].mean_share(), 0.38);
+    EXPECT_LE(b[4].rmse_mm(), 0.1);
+    EXPECT_LE(b[2].rmse_mm(), 0.3);
 }
 
 // A patch of the sleeve estimated in one view with no measured corner among it (hidden from one

@@ -70,7 +70,11 @@ struct TrackerParams {
     // frame, the looser checks took a junction of the edge 8.9 mm off (stress seed 2). Not past
     // 70 deg: followed to 75 deg, the edge of a closed sleeve fed the fill of its hidden back
     // positions whose drift, 240 frames on, put a column found again across the seam 60 mm off
-    // (an identity error; the seam scenario). Equal: never.
+    // (an identity error; the seam scenario). The extension's searches take the same checks
+    // where the grid line they continue turns away from the view between these two angles (a row
+    // coming back round the sleeve at 60-70 deg, lost while it was out of sight; stress seeds
+    // 1-24 at 60-70 deg 95.5 -> 97.0 %, at 70-75 deg 65.0 -> 68.7 %, identity errors 0; Tracker
+    // test RowComingBackAtAGrazingAngleJoins). Equal: never.
     float grazing_above_deg = 45.0f;
     float grazing_below_deg = 70.0f;
     // Grazing angles, where neither ring found a corner whose square the image squeezes (half as
