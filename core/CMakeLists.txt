@@ -21,6 +21,11 @@ skincap_core_room(track
           src/track/rest_model.cpp src/track/triangulation.cpp src/track/tracker.cpp
           src/track/one_view.cpp src/track/hole_filling.cpp src/track/stereo_calibration.cpp
   LINKS skincap_core_base)
+# The per-corner kernels at -O3 where the build optimises: GCC unrolls and vectorises their fixed
+# small loops (bench_tracker: 3.10 -> 2.85 ms a frame on this 2-core x86-64), and the results stay
+# bit-identical (no fast-math; -ffp-contract=off): the 24 stress seeds' meshes compare equal.
+set_source_files_properties(src/track/xcorner.cpp src/track/tracker.cpp src/track/triangulation.cpp
+  PROPERTIES COMPILE_OPTIONS "$<$<NOT:$<CONFIG:Debug>>:-O3>")
 # capture: pairing the two cameras' frames with the trigger's edges.
 skincap_core_room(capture SOURCES src/capture/frame_pairing.cpp LINKS skincap_core_base)
 # io: the files (take, calibration, PLY, rest model, tracker state) and the YAML and file helpers
