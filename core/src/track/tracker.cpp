@@ -617,10 +617,11 @@ struct Tracker::Impl {
     // Per vertex, this frame: 1 where the extension joined it (or found it again) with a fix that
     // only the grazing checks accepted in a view; it goes out in state 1 in that frame. Bent
     // boundaries and half the response place such a fix 0.65-0.98 px from the corner's true
-    // projection (stress seed 17, frame 70, the row at 68-69 deg); stress seed 4's state-0 RMSE at
-    // 70-75 deg went 0.27 -> 0.29 mm with them in state 0 (Tracker test
-    // IsolatedCornerFoundAgainAfterAShortGapIsReported). Tracked corners found so stay state 0 as
-    // graded: in state 1 they took the rest scenario's state-0 coverage to 0.951.
+    // projection (stress seed 17, frame 70, the row at 68-69 deg). Stress seed 4 through the CLI
+    // (120 frames), state-0 RMSE at 70-75 deg: 0.270 mm before the extension took the grazing
+    // checks, 0.292 with such corners in state 0, 0.268 with them in state 1. Tracked corners
+    // found so stay state 0 as graded: in state 1 they took the rest scenario's state-0 coverage
+    // to 0.951.
     std::vector<uint8_t> loose;
     double sigma_px_face_on = -1;
     std::vector<double> grade_samples;
