@@ -310,6 +310,14 @@ struct Tracker::Impl {
     // Whether proposal p of this extension pass (ext_props), step_px from the corner it
     // continues in view v's image, is where its line turns away from view v at a grazing angle.
     bool turning_away(int v, size_t p, float step_px) const;
+    // The direction k of a proposal's step from the corner it continues from (3 where no step
+    // of the grid reaches its uv: a proposal across a closed sleeve's seam).
+    int step_dir(const ExtendProposal& pr) const {
+        int dir = 0;
+        while (dir < 3 && key(topo->grid_uv[pr.from] + kStep[dir]) != key(pr.uv))
+            ++dir;
+        return dir;
+    }
     // refine_each and small_ring_fallback for the extension's searches in view v (windows and
     // rings in each_radius, each_small), answered from ext_memo where searched this frame.
     // loose: per search, 1 where only the grazing checks found it.
@@ -2065,9 +2073,7 @@ bool Tracker::Impl::turning_away(int v, size_t p, float step_px) const {
     const double lt = cv::norm(t), lr = cv::norm(ray);
     if (!(lt > 0 && lr > 0) || !(cv::norm(t.cross(ray)) < grazing_cos[0] * lt * lr))
         return false;
-    int dir = 0;  // of the step from the corner it continues from
-    while (dir < 3 && key(T.grid_uv[pr.from] + kStep[dir]) != key(pr.uv))
-        ++dir;
+    const int dir = step_dir(pr);
     const int32_t back = T.neighbours[pr.from][size_t((dir + 2) % 4)];
     const auto& w = vt.view[size_t(v)];
     if (back < 0 || !w.found[size_t(back)] ||
@@ -2262,9 +2268,7 @@ size_t Tracker::Impl::extend_pass(const cv::Mat* img[2]) {
         // the new corner in direction k may match the lattice's edge beside it instead: the
         // edge behind the corner it continues from along its line, else the parallel edge
         // there.
-        int dir = 0;  // of the step from the corner it continues from
-        while (dir < 3 && key(T.grid_uv[from] + kStep[dir]) != key(props[p].uv))
-            ++dir;
+        const int dir = step_dir(props[p]);
         // (For an edge to another lattice neighbour nb, also the edge after nb on the same line:
         // the parallel edge beside it may be hidden.)
         auto edge_fits = [&](double d, int k, int32_t nb = -1) {
